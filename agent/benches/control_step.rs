@@ -1,0 +1,79 @@
+//! Cost of one agent's `Controller::step` with 1, 8 and 64 neighbours (all
+//! within range, so every pair does the full work) and two obstacles.
+
+use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
+use flockmesh_agent::law::{Formation, Gains, Goal, Neighbour, Obstacle, OrientationRef, Vec3};
+use flockmesh_agent::step::{Controller, Limits, RobotKind, StepInput};
+
+/// `n` neighbours on a deterministic spiral within 3 m (r = 3.5), ids in
+/// reverse order so the step's sort does real work.
+fn neighbours(n: usize) -> Vec<Neighbour> {
+    (0..n)
+        .map(|k| {
+            let t = k as f64 + 1.0;
+            let radius = 0.4 + 2.5 * t / n as f64;
+            Neighbour {
+                id: format!("uav{:03}", n - k),
+                q: Vec3::new(
+                    radius * (2.4 * t).cos(),
+                    radius * (2.4 * t).sin(),
+                    0.1 * (t % 3.0),
+                ),
+                p: Vec3::new(0.01 * t.sin(), 0.01 * t.cos(), 0.0),
+            }
+        })
+        .collect()
+}
+
+fn bench_step(c: &mut Criterion) {
+    let obstacles = [
+        Obstacle::Sphere {
+            centre: Vec3::new(-0.5, -0.2, 0.0),
+            radius: 0.25,
+        },
+        Obstacle::Wall {
+            point: Vec3::new(0.0, 0.0, -0.3),
+            normal: Vec3::z(),
+        },
+    ];
+    let goal = Goal {
+        q_r: Vec3::new(-1.55, 0.0, 0.0),
+        p_r: Vec3::zeros(),
+    };
+    let orientation = OrientationRef {
+        reference_rad: 0.3,
+        agent: "uav001".into(),
+    };
+    let limits = Limits {
+        max_speed: Some(1.0),
+        max_accel: Some(2.0),
+        geofence: None,
+    };
+    let mut group = c.benchmark_group("control_step");
+    for n in [1usize, 8, 64] {
+        let ns = neighbours(n);
+        let mut controller = Controller::new(
+            RobotKind::Uav,
+            Gains::default(),
+            Formation::Lattice,
+            limits.clone(),
+        );
+        let input = StepInput {
+            id: "uav000",
+            q: Vec3::zeros(),
+            p: Vec3::new(0.1, 0.0, 0.0),
+            yaw_rad: 0.2,
+            neighbours: &ns,
+            obstacles: &obstacles,
+            goal: Some(&goal),
+            orientation: Some(&orientation),
+        };
+        group.bench_with_input(BenchmarkId::new("uav_neighbours", n), &input, |b, input| {
+            b.iter(|| controller.step(black_box(input), black_box(0.02)))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_step);
+criterion_main!(benches);

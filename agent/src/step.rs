@@ -1,0 +1,358 @@
+//! The one control step every runner (pure simulator, mesh agent, robot)
+//! calls: the law, then the output limits, then the frame change.
+//!
+//! Keeping the limits here rather than in each runner means a simulated
+//! robot and a real one receive exactly the same command for the same
+//! inputs.
+//!
+//! Order of operations:
+//! 1. Validate every input (NaN/inf, `dt ≤ 0`, limits); on error nothing is
+//!    advanced and no command is produced.
+//! 2. Sort the neighbours by id (stable order ⇒ deterministic sums); a
+//!    repeated id is an error.
+//! 3. Law terms ([`crate::law::compute_terms`]).
+//! 4. UAV (double integrator): `u = sat(total, max_accel)`,
+//!    `v_sp ← sat(v_sp + u·dt, max_speed)`, geofence; UGV (single
+//!    integrator): `v = sat(total, max_speed)`, geofence.
+//!    Saturation scales by norm, keeping the direction.
+//! 5. Body frame: `v_body = R(yaw)ᵀ v_world` (thesis eq. 5.1 gives
+//!    `v_world = R(yaw) v_body`); z is unchanged.
+//!
+//! Geofence: for each axis, a setpoint component is zeroed when it points
+//! outwards and one step of it (`q_k + v_k·dt`) would leave `[min_k,
+//! max_k]`. A component pointing back into the box is kept, so a robot that
+//! is already outside can return. The stored UAV setpoint is the fenced
+//! one, so it does not wind up against the fence.
+
+use crate::law::terms::{evaluate, validate, CoreInput};
+use crate::law::{
+    Dynamics, Formation, Gains, Goal, LawError, LawReport, LawState, Neighbour, Obstacle,
+    OrientationRef, Terms, Vec3,
+};
+use serde::{Deserialize, Serialize};
+
+/// The kind of robot (the same two kinds as `flockmesh_schemas`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RobotKind {
+    /// Quadcopter: double integrator, acceleration command.
+    Uav,
+    /// Ground robot: single integrator, velocity command.
+    Ugv,
+}
+
+impl RobotKind {
+    /// The dynamics the law assumes for this kind.
+    pub fn dynamics(self) -> Dynamics {
+        match self {
+            RobotKind::Uav => Dynamics::DoubleIntegrator,
+            RobotKind::Ugv => Dynamics::SingleIntegrator,
+        }
+    }
+}
+
+/// An axis-aligned box the robot must stay in.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geofence {
+    /// Lower corner (m).
+    pub min: Vec3,
+    /// Upper corner (m).
+    pub max: Vec3,
+}
+
+/// Output limits. `None` = unlimited.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Limits {
+    /// Maximum speed ‖v‖ (m/s).
+    pub max_speed: Option<f64>,
+    /// Maximum acceleration ‖u‖ (m/s², UAV only).
+    pub max_accel: Option<f64>,
+    /// Box to stay in.
+    pub geofence: Option<Geofence>,
+}
+
+impl Limits {
+    /// Checks the limits: finite, non-negative, `min ≤ max` per axis.
+    pub fn validate(&self) -> Result<(), LawError> {
+        for (field, value) in [
+            ("limits.max_speed", self.max_speed),
+            ("limits.max_accel", self.max_accel),
+        ] {
+            if let Some(v) = value {
+                if !v.is_finite() {
+                    return Err(LawError::NonFinite {
+                        field: field.into(),
+                    });
+                }
+                if v < 0.0 {
+                    return Err(LawError::Invalid {
+                        field: field.into(),
+                        value: v,
+                        requirement: "must be >= 0",
+                    });
+                }
+            }
+        }
+        if let Some(fence) = &self.geofence {
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                let (lo, hi) = (fence.min[k], fence.max[k]);
+                if !lo.is_finite() {
+                    return Err(LawError::NonFinite {
+                        field: format!("limits.geofence.min.{axis}"),
+                    });
+                }
+                if !hi.is_finite() {
+                    return Err(LawError::NonFinite {
+                        field: format!("limits.geofence.max.{axis}"),
+                    });
+                }
+                if lo > hi {
+                    return Err(LawError::Invalid {
+                        field: format!("limits.geofence.min.{axis}"),
+                        value: lo,
+                        requirement: "must be <= geofence.max on the same axis",
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Everything the controller carries between steps.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct ControllerState {
+    /// The law's integral.
+    pub law: LawState,
+    /// The last world velocity setpoint (UAV: integrated; UGV: last command).
+    pub velocity_setpoint: Vec3,
+}
+
+/// One step's input.
+#[derive(Clone, Copy, Debug)]
+pub struct StepInput<'a> {
+    /// This agent's id.
+    pub id: &'a str,
+    /// Position (m).
+    pub q: Vec3,
+    /// Velocity (m/s).
+    pub p: Vec3,
+    /// Yaw (rad), for the body frame.
+    pub yaw_rad: f64,
+    /// Candidate neighbours, in any order.
+    pub neighbours: &'a [Neighbour],
+    /// Obstacles.
+    pub obstacles: &'a [Obstacle],
+    /// Navigation goal.
+    pub goal: Option<&'a Goal>,
+    /// Orientation reference.
+    pub orientation: Option<&'a OrientationRef>,
+}
+
+/// The velocity setpoint to send, in both frames.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Command {
+    /// World frame (m/s).
+    pub world_velocity: Vec3,
+    /// Body frame: `R(yaw)ᵀ world` (m/s).
+    pub body_velocity: Vec3,
+}
+
+/// One step's result.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct StepOutput {
+    /// The command.
+    pub command: Command,
+    /// The law's terms (before limits).
+    pub terms: Terms,
+    /// The command after limits: the saturated acceleration for a UAV, the
+    /// saturated and fenced velocity for a UGV.
+    pub u: Vec3,
+    /// Neighbours used, sorted by id.
+    pub neighbours_used: Vec<String>,
+}
+
+/// The per-robot controller: gains, formation, limits and state.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    kind: RobotKind,
+    gains: Gains,
+    formation: Formation,
+    limits: Limits,
+    state: ControllerState,
+}
+
+/// Scales `v` down to norm `max` if longer, keeping its direction.
+pub fn saturate(v: Vec3, max: Option<f64>) -> Vec3 {
+    match max {
+        Some(m) => {
+            let n = v.norm();
+            if n > m {
+                // n > m ≥ 0, so n > 0.
+                v * (m / n)
+            } else {
+                v
+            }
+        }
+        None => v,
+    }
+}
+
+/// Zeroes each component of `v` that points out of `fence` and would leave
+/// it within one step `dt` from `q` (see the module docs).
+pub fn apply_geofence(v: Vec3, q: &Vec3, dt: f64, fence: Option<&Geofence>) -> Vec3 {
+    let Some(fence) = fence else { return v };
+    let mut out = v;
+    for k in 0..3 {
+        let next = q[k] + v[k] * dt;
+        if (v[k] > 0.0 && next > fence.max[k]) || (v[k] < 0.0 && next < fence.min[k]) {
+            out[k] = 0.0;
+        }
+    }
+    out
+}
+
+/// `R(yaw)ᵀ v`: world frame to body frame about z (inverse of thesis
+/// eq. 5.1). Yaw 90° turns world +x into body −y.
+pub fn world_to_body(v: &Vec3, yaw_rad: f64) -> Vec3 {
+    let (s, c) = yaw_rad.sin_cos();
+    Vec3::new(c * v.x + s * v.y, -s * v.x + c * v.y, v.z)
+}
+
+impl Controller {
+    /// A controller with zero state.
+    pub fn new(kind: RobotKind, gains: Gains, formation: Formation, limits: Limits) -> Self {
+        Controller {
+            kind,
+            gains,
+            formation,
+            limits,
+            state: ControllerState::default(),
+        }
+    }
+
+    /// Replaces the state (resuming a run, or `explain` replaying a
+    /// snapshot).
+    pub fn with_state(mut self, state: ControllerState) -> Self {
+        self.state = state;
+        self
+    }
+
+    /// One control step (see the module docs). On error the state is not
+    /// advanced.
+    pub fn step(&mut self, input: &StepInput, dt: f64) -> Result<StepOutput, LawError> {
+        self.step_inner(input, dt, None)
+    }
+
+    /// [`Controller::step`], also returning the numbers behind the terms.
+    /// The report's neighbour list is in id order.
+    pub fn step_with_report(
+        &mut self,
+        input: &StepInput,
+        dt: f64,
+    ) -> Result<(StepOutput, LawReport), LawError> {
+        let mut report = LawReport::default();
+        let out = self.step_inner(input, dt, Some(&mut report))?;
+        Ok((out, report))
+    }
+
+    fn step_inner(
+        &mut self,
+        input: &StepInput,
+        dt: f64,
+        report: Option<&mut LawReport>,
+    ) -> Result<StepOutput, LawError> {
+        let mut neighbours: Vec<&Neighbour> = input.neighbours.iter().collect();
+        if !neighbours.is_sorted_by(|a, b| a.id <= b.id) {
+            neighbours.sort_by(|a, b| a.id.cmp(&b.id));
+        }
+        if let Some(w) = neighbours.windows(2).find(|w| w[0].id == w[1].id) {
+            return Err(LawError::DuplicateNeighbour {
+                id: w[0].id.clone(),
+            });
+        }
+        let core = CoreInput {
+            id: input.id,
+            q: input.q,
+            p: input.p,
+            neighbours: &neighbours,
+            obstacles: input.obstacles,
+            goal: input.goal,
+            orientation: input.orientation,
+        };
+        validate(&core, &self.state.law, dt)?;
+        if !input.yaw_rad.is_finite() {
+            return Err(LawError::NonFinite {
+                field: "yaw_rad".into(),
+            });
+        }
+        if !self.state.velocity_setpoint.iter().all(|c| c.is_finite()) {
+            return Err(LawError::NonFinite {
+                field: "state.velocity_setpoint".into(),
+            });
+        }
+        self.limits.validate()?;
+
+        let (terms, integral, neighbours_used) = evaluate(
+            &self.gains,
+            &self.formation,
+            self.kind.dynamics(),
+            &core,
+            self.state.law.integral,
+            dt,
+            report,
+        )?;
+
+        let fence = self.limits.geofence.as_ref();
+        let (u, world) = match self.kind {
+            RobotKind::Uav => {
+                let u = saturate(terms.total, self.limits.max_accel);
+                let v = saturate(self.state.velocity_setpoint + u * dt, self.limits.max_speed);
+                (u, apply_geofence(v, &input.q, dt, fence))
+            }
+            RobotKind::Ugv => {
+                let v = saturate(terms.total, self.limits.max_speed);
+                let v = apply_geofence(v, &input.q, dt, fence);
+                (v, v)
+            }
+        };
+        self.state.law.integral = integral;
+        self.state.velocity_setpoint = world;
+        Ok(StepOutput {
+            command: Command {
+                world_velocity: world,
+                body_velocity: world_to_body(&world, input.yaw_rad),
+            },
+            terms,
+            u,
+            neighbours_used,
+        })
+    }
+
+    /// The state after the last successful step.
+    pub fn state(&self) -> &ControllerState {
+        &self.state
+    }
+
+    /// The robot kind.
+    pub fn kind(&self) -> RobotKind {
+        self.kind
+    }
+
+    /// The gains.
+    pub fn gains(&self) -> &Gains {
+        &self.gains
+    }
+
+    /// The formation.
+    pub fn formation(&self) -> &Formation {
+        &self.formation
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+}

@@ -1,0 +1,8 @@
+//! Flockmesh coordinator: the decisions the UGVs take for the whole team.
+//!
+//! [`clustering`] splits the UAVs into one cluster per UGV and decides when
+//! to reassign them (thesis §3.3, Algorithm 1, with a stable variant that
+//! does not flip-flop). It is a pure state machine: positions and the time
+//! are handed in, assignments come out; no clock, no IO, a seeded RNG.
+
+pub mod clustering;

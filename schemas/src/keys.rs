@@ -1,0 +1,474 @@
+//! Zenoh key expressions: one builder per key, and the parser.
+//!
+//! Every key of a fleet lives under `flockmesh/<WIRE_VERSION>/<fleet>/`; the
+//! version chunk changes whenever a message layout does, so two builds with
+//! different layouts never decode each other's bytes. All key text is
+//! produced here (other crates call these functions instead of formatting
+//! keys), so the key shape is defined in one place and tested against
+//! Zenoh's own key-expression parser.
+//!
+//! | builder | key (after `flockmesh/v1/<fleet>/`) | payload |
+//! |---|---|---|
+//! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
+//! | [`Keys::robot_state`] | `robot/<id>/state` | [`RobotState`](crate::RobotState) |
+//! | [`Keys::robot_cmd`] | `robot/<id>/cmd` | [`RobotCmd`](crate::RobotCmd) |
+//! | [`Keys::goal`] | `goal` | [`Goal`](crate::Goal) |
+//! | [`Keys::obstacles`] | `obstacles` | [`Obstacles`](crate::Obstacles), the full set |
+//! | [`Keys::obstacle`] | `obstacle/<id>` | [`Obstacles`](crate::Obstacles) holding that one obstacle |
+//! | [`Keys::candidate`] | `coord/candidate/<id>` | none: a liveliness token |
+//! | [`Keys::assignment`] | `coord/assignment` | [`Assignment`](crate::Assignment) |
+//! | [`Keys::estop`] | `estop` | [`Estop`](crate::Estop) |
+//! | [`Keys::telemetry`] | `telemetry/<id>` | [`Telemetry`](crate::Telemetry) |
+//! | [`Keys::sim_clock`] | `sim/clock` | [`SimClock`](crate::SimClock) |
+//!
+//! Wildcards for subscribers: [`Keys::all_poses`], [`Keys::all_robot_states`],
+//! [`Keys::all_robot_cmds`], [`Keys::all_obstacles`],
+//! [`Keys::all_candidates`], [`Keys::all_telemetry`],
+//! [`Keys::fleet_wildcard`].
+
+use crate::id::{AgentId, FleetName, IdError, ObstacleId};
+
+/// The first chunk of every key.
+pub const KEY_ROOT: &str = "flockmesh";
+
+/// The wire version chunk. Bump it with any change of a message layout
+/// (field order, field type, variant order) or of a key's shape.
+pub const WIRE_VERSION: &str = "v1";
+
+/// The topic of a concrete key, with the ids it carries.
+///
+/// Non-exhaustive: a later version adds a spatially sharded pose key (a
+/// pose key that also names a spatial cell, so an agent subscribes only to
+/// the cells near it) as a new variant.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum Topic {
+    /// `pose/<id>`.
+    Pose {
+        /// The publishing agent.
+        id: AgentId,
+    },
+    /// `robot/<id>/state`.
+    RobotState {
+        /// The robot.
+        id: AgentId,
+    },
+    /// `robot/<id>/cmd`.
+    RobotCmd {
+        /// The robot.
+        id: AgentId,
+    },
+    /// `goal`.
+    Goal,
+    /// `obstacles`.
+    Obstacles,
+    /// `obstacle/<id>`.
+    Obstacle {
+        /// The obstacle.
+        id: ObstacleId,
+    },
+    /// `coord/candidate/<id>` (liveliness token, no payload).
+    Candidate {
+        /// The candidate UGV.
+        id: AgentId,
+    },
+    /// `coord/assignment`.
+    Assignment,
+    /// `estop`.
+    Estop,
+    /// `telemetry/<id>`.
+    Telemetry {
+        /// The publishing agent.
+        id: AgentId,
+    },
+    /// `sim/clock`.
+    SimClock,
+}
+
+impl Topic {
+    /// The [`Message::NAME`](crate::Message::NAME) of the payload on this
+    /// topic, or `None` for a liveliness token.
+    pub fn payload(&self) -> Option<&'static str> {
+        Some(match self {
+            Topic::Pose { .. } => "Pose",
+            Topic::RobotState { .. } => "RobotState",
+            Topic::RobotCmd { .. } => "RobotCmd",
+            Topic::Goal => "Goal",
+            Topic::Obstacles | Topic::Obstacle { .. } => "Obstacles",
+            Topic::Candidate { .. } => return None,
+            Topic::Assignment => "Assignment",
+            Topic::Estop => "Estop",
+            Topic::Telemetry { .. } => "Telemetry",
+            Topic::SimClock => "SimClock",
+        })
+    }
+}
+
+/// A concrete key taken apart by [`parse_key`].
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ParsedKey {
+    /// The fleet chunk.
+    pub fleet: FleetName,
+    /// The topic and its ids.
+    pub topic: Topic,
+}
+
+/// Why a key is not a concrete Flockmesh key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum KeyError {
+    /// The key does not start with `flockmesh/`.
+    #[error("key {key:?} does not start with \"{KEY_ROOT}/\"")]
+    NotFlockmesh {
+        /// The key (truncated for display).
+        key: String,
+    },
+    /// The version chunk is not [`WIRE_VERSION`].
+    #[error("key {key:?} has wire version {found:?}, this build speaks {WIRE_VERSION:?}")]
+    WrongVersion {
+        /// The key (truncated for display).
+        key: String,
+        /// The version chunk found.
+        found: String,
+    },
+    /// The fleet chunk is missing or not a valid [`FleetName`].
+    #[error("key {key:?}: {source}")]
+    BadFleet {
+        /// The key (truncated for display).
+        key: String,
+        /// Why the fleet chunk is invalid.
+        source: IdError,
+    },
+    /// The part after the fleet is no known topic.
+    #[error("key {key:?}: unknown topic {rest:?}")]
+    UnknownTopic {
+        /// The key (truncated for display).
+        key: String,
+        /// The part after `flockmesh/v1/<fleet>/`.
+        rest: String,
+    },
+    /// An id chunk is not a valid id (wildcards included).
+    #[error("key {key:?}: {source}")]
+    BadId {
+        /// The key (truncated for display).
+        key: String,
+        /// Why the id chunk is invalid.
+        source: IdError,
+    },
+}
+
+/// Keeps errors about hostile keys short.
+fn shown(key: &str) -> String {
+    const SHOW: usize = 160;
+    if key.len() <= SHOW {
+        return key.to_owned();
+    }
+    let mut end = SHOW;
+    while !key.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}...", &key[..end])
+}
+
+/// Builds every key of one fleet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Keys {
+    fleet: FleetName,
+    prefix: String,
+}
+
+impl Keys {
+    /// The keys of `fleet`.
+    pub fn new(fleet: &FleetName) -> Self {
+        Self {
+            fleet: fleet.clone(),
+            prefix: format!("{KEY_ROOT}/{WIRE_VERSION}/{fleet}"),
+        }
+    }
+
+    /// The fleet.
+    pub fn fleet(&self) -> &FleetName {
+        &self.fleet
+    }
+
+    /// `flockmesh/v1/<fleet>`, the prefix of every key of the fleet.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    fn key(&self, rest: std::fmt::Arguments<'_>) -> String {
+        format!("{}/{rest}", self.prefix)
+    }
+
+    /// `…/pose/<id>`: the agent's [`Pose`](crate::Pose); agents also answer
+    /// queries (neighbours within range) on it.
+    pub fn pose(&self, id: &AgentId) -> String {
+        self.key(format_args!("pose/{id}"))
+    }
+
+    /// `…/robot/<id>/state`: the robot's measured
+    /// [`RobotState`](crate::RobotState).
+    pub fn robot_state(&self, id: &AgentId) -> String {
+        self.key(format_args!("robot/{id}/state"))
+    }
+
+    /// `…/robot/<id>/cmd`: the [`RobotCmd`](crate::RobotCmd) for the robot.
+    pub fn robot_cmd(&self, id: &AgentId) -> String {
+        self.key(format_args!("robot/{id}/cmd"))
+    }
+
+    /// `…/goal`: the mission [`Goal`](crate::Goal).
+    pub fn goal(&self) -> String {
+        self.key(format_args!("goal"))
+    }
+
+    /// `…/obstacles`: the full obstacle set, an
+    /// [`Obstacles`](crate::Obstacles).
+    pub fn obstacles(&self) -> String {
+        self.key(format_args!("obstacles"))
+    }
+
+    /// `…/obstacle/<id>`: an update of one obstacle, an
+    /// [`Obstacles`](crate::Obstacles) holding exactly that obstacle.
+    pub fn obstacle(&self, id: &ObstacleId) -> String {
+        self.key(format_args!("obstacle/{id}"))
+    }
+
+    /// `…/coord/candidate/<id>`: the liveliness token a UGV declares to
+    /// stand for coordinator election. No payload.
+    pub fn candidate(&self, id: &AgentId) -> String {
+        self.key(format_args!("coord/candidate/{id}"))
+    }
+
+    /// `…/coord/assignment`: the leader's [`Assignment`](crate::Assignment).
+    pub fn assignment(&self) -> String {
+        self.key(format_args!("coord/assignment"))
+    }
+
+    /// `…/estop`: the emergency stop, an [`Estop`](crate::Estop).
+    pub fn estop(&self) -> String {
+        self.key(format_args!("estop"))
+    }
+
+    /// `…/telemetry/<id>`: the agent's [`Telemetry`](crate::Telemetry).
+    pub fn telemetry(&self, id: &AgentId) -> String {
+        self.key(format_args!("telemetry/{id}"))
+    }
+
+    /// `…/sim/clock`: the simbridge's lockstep [`SimClock`](crate::SimClock).
+    pub fn sim_clock(&self) -> String {
+        self.key(format_args!("sim/clock"))
+    }
+
+    /// The key of a parsed topic (the inverse of [`parse_key`]).
+    pub fn topic(&self, topic: &Topic) -> String {
+        match topic {
+            Topic::Pose { id } => self.pose(id),
+            Topic::RobotState { id } => self.robot_state(id),
+            Topic::RobotCmd { id } => self.robot_cmd(id),
+            Topic::Goal => self.goal(),
+            Topic::Obstacles => self.obstacles(),
+            Topic::Obstacle { id } => self.obstacle(id),
+            Topic::Candidate { id } => self.candidate(id),
+            Topic::Assignment => self.assignment(),
+            Topic::Estop => self.estop(),
+            Topic::Telemetry { id } => self.telemetry(id),
+            Topic::SimClock => self.sim_clock(),
+        }
+    }
+
+    /// `…/pose/*`: every agent's pose.
+    pub fn all_poses(&self) -> String {
+        self.key(format_args!("pose/*"))
+    }
+
+    /// `…/robot/*/state`: every robot's measured state.
+    pub fn all_robot_states(&self) -> String {
+        self.key(format_args!("robot/*/state"))
+    }
+
+    /// `…/robot/*/cmd`: every robot's command (the simbridge listens here).
+    pub fn all_robot_cmds(&self) -> String {
+        self.key(format_args!("robot/*/cmd"))
+    }
+
+    /// `…/obstacle/*`: every single-obstacle update.
+    pub fn all_obstacles(&self) -> String {
+        self.key(format_args!("obstacle/*"))
+    }
+
+    /// `…/coord/candidate/*`: every election candidate's liveliness token.
+    pub fn all_candidates(&self) -> String {
+        self.key(format_args!("coord/candidate/*"))
+    }
+
+    /// `…/telemetry/*`: every agent's telemetry.
+    pub fn all_telemetry(&self) -> String {
+        self.key(format_args!("telemetry/*"))
+    }
+
+    /// `…/**`: everything in the fleet (recorders, `watch` tools).
+    pub fn fleet_wildcard(&self) -> String {
+        self.key(format_args!("**"))
+    }
+}
+
+/// Takes a concrete key apart into its fleet and [`Topic`].
+///
+/// Refuses other roots, other wire versions, invalid fleets or ids
+/// (wildcards among them: this parses the keys of received samples, which
+/// are concrete) and unknown topics.
+pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
+    let mut chunks = key.split('/');
+    if chunks.next() != Some(KEY_ROOT) {
+        return Err(KeyError::NotFlockmesh { key: shown(key) });
+    }
+    let version = chunks.next().unwrap_or("");
+    if version != WIRE_VERSION {
+        return Err(KeyError::WrongVersion {
+            key: shown(key),
+            found: shown(version),
+        });
+    }
+    let fleet =
+        FleetName::new(chunks.next().unwrap_or("")).map_err(|source| KeyError::BadFleet {
+            key: shown(key),
+            source,
+        })?;
+    let rest: Vec<&str> = chunks.take(4).collect();
+    let unknown = || KeyError::UnknownTopic {
+        key: shown(key),
+        rest: shown(key.splitn(4, '/').nth(3).unwrap_or("")),
+    };
+    let agent = |s: &str| {
+        AgentId::new(s).map_err(|source| KeyError::BadId {
+            key: shown(key),
+            source,
+        })
+    };
+    let topic = match rest.as_slice() {
+        ["pose", id] => Topic::Pose { id: agent(id)? },
+        ["robot", id, "state"] => Topic::RobotState { id: agent(id)? },
+        ["robot", id, "cmd"] => Topic::RobotCmd { id: agent(id)? },
+        ["goal"] => Topic::Goal,
+        ["obstacles"] => Topic::Obstacles,
+        ["obstacle", id] => Topic::Obstacle {
+            id: ObstacleId::new(*id).map_err(|source| KeyError::BadId {
+                key: shown(key),
+                source,
+            })?,
+        },
+        ["coord", "candidate", id] => Topic::Candidate { id: agent(id)? },
+        ["coord", "assignment"] => Topic::Assignment,
+        ["estop"] => Topic::Estop,
+        ["telemetry", id] => Topic::Telemetry { id: agent(id)? },
+        ["sim", "clock"] => Topic::SimClock,
+        _ => return Err(unknown()),
+    };
+    Ok(ParsedKey { fleet, topic })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn keys() -> Keys {
+        Keys::new(&FleetName::new("lund").unwrap())
+    }
+
+    #[test]
+    fn builders_spell_the_documented_keys() {
+        let k = keys();
+        let id = AgentId::new("uav-1").unwrap();
+        assert_eq!(k.prefix(), "flockmesh/v1/lund");
+        assert_eq!(k.pose(&id), "flockmesh/v1/lund/pose/uav-1");
+        assert_eq!(k.robot_state(&id), "flockmesh/v1/lund/robot/uav-1/state");
+        assert_eq!(k.robot_cmd(&id), "flockmesh/v1/lund/robot/uav-1/cmd");
+        assert_eq!(k.goal(), "flockmesh/v1/lund/goal");
+        assert_eq!(k.obstacles(), "flockmesh/v1/lund/obstacles");
+        let ob = ObstacleId::new("pillar").unwrap();
+        assert_eq!(k.obstacle(&ob), "flockmesh/v1/lund/obstacle/pillar");
+        assert_eq!(k.candidate(&id), "flockmesh/v1/lund/coord/candidate/uav-1");
+        assert_eq!(k.assignment(), "flockmesh/v1/lund/coord/assignment");
+        assert_eq!(k.estop(), "flockmesh/v1/lund/estop");
+        assert_eq!(k.telemetry(&id), "flockmesh/v1/lund/telemetry/uav-1");
+        assert_eq!(k.sim_clock(), "flockmesh/v1/lund/sim/clock");
+        assert_eq!(k.all_poses(), "flockmesh/v1/lund/pose/*");
+        assert_eq!(k.all_robot_states(), "flockmesh/v1/lund/robot/*/state");
+        assert_eq!(k.all_robot_cmds(), "flockmesh/v1/lund/robot/*/cmd");
+        assert_eq!(k.all_obstacles(), "flockmesh/v1/lund/obstacle/*");
+        assert_eq!(k.all_candidates(), "flockmesh/v1/lund/coord/candidate/*");
+        assert_eq!(k.all_telemetry(), "flockmesh/v1/lund/telemetry/*");
+        assert_eq!(k.fleet_wildcard(), "flockmesh/v1/lund/**");
+    }
+
+    #[test]
+    fn parse_rejects_foreign_keys_with_the_reason() {
+        assert!(matches!(
+            parse_key("other/v1/lund/goal"),
+            Err(KeyError::NotFlockmesh { .. })
+        ));
+        assert_eq!(
+            parse_key("flockmesh/v2/lund/goal"),
+            Err(KeyError::WrongVersion {
+                key: "flockmesh/v2/lund/goal".into(),
+                found: "v2".into()
+            })
+        );
+        assert!(matches!(
+            parse_key("flockmesh/v1"),
+            Err(KeyError::BadFleet {
+                source: IdError::Empty { .. },
+                ..
+            })
+        ));
+        let err = parse_key("flockmesh/v1/lund/pose/*").unwrap_err();
+        assert!(
+            matches!(
+                &err,
+                KeyError::BadId {
+                    source: IdError::BadChar { ch: '*', .. },
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert_eq!(
+            parse_key("flockmesh/v1/lund/pose/a/b"),
+            Err(KeyError::UnknownTopic {
+                key: "flockmesh/v1/lund/pose/a/b".into(),
+                rest: "pose/a/b".into()
+            })
+        );
+        assert!(matches!(
+            parse_key("flockmesh/v1/lund"),
+            Err(KeyError::UnknownTopic { .. })
+        ));
+        assert!(matches!(
+            parse_key("flockmesh/v1/lund/goal/"),
+            Err(KeyError::UnknownTopic { .. })
+        ));
+        assert!(matches!(
+            parse_key("flockmesh/v1/lund/robot/x/odom"),
+            Err(KeyError::UnknownTopic { .. })
+        ));
+    }
+
+    #[test]
+    fn payload_names_match_message_names() {
+        use crate::Message;
+        let id = AgentId::new("a").unwrap();
+        assert_eq!(
+            Topic::Pose { id: id.clone() }.payload(),
+            Some(crate::Pose::NAME)
+        );
+        assert_eq!(
+            Topic::Obstacle {
+                id: ObstacleId::new("o").unwrap()
+            }
+            .payload(),
+            Some(crate::Obstacles::NAME)
+        );
+        assert_eq!(Topic::Candidate { id }.payload(), None);
+        assert_eq!(Topic::SimClock.payload(), Some(crate::SimClock::NAME));
+    }
+}

@@ -1,0 +1,503 @@
+//! The wire messages, one Rust type per Zenoh payload.
+//!
+//! The postcard layout of a type is its field order and its enum variant
+//! order: reordering fields, inserting a variant before another or changing
+//! a field's type is a protocol change and needs a new
+//! [`WIRE_VERSION`](crate::keys::WIRE_VERSION) (the golden vectors in
+//! `tests/wire/golden.rs` fail when that happens by accident). Appending a new
+//! enum variant at the end is compatible for new readers only.
+//!
+//! Every message starts with a [`Header`]. Floats are `f64` and must be
+//! finite; vectors are `[f64; 3]` in the world frame (x, y, z; metres,
+//! metres per second) unless the field says otherwise. Lengths are bounded
+//! by the constants in [`limits`](crate::limits).
+
+use serde::{Deserialize, Serialize};
+
+use crate::bounded;
+use crate::id::{AgentId, ObstacleId};
+use crate::limits;
+use crate::validate::{
+    finite, max_len, non_negative, non_zero_vec3, positive, vec3, Check, Path, Unique,
+    ValidationError,
+};
+
+/// When a message was produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Stamp {
+    /// A lockstep simulation tick (the `tick` of the [`SimClock`] it answers).
+    Tick(u64),
+    /// Wall time: nanoseconds since the Unix epoch.
+    UnixNanos(u64),
+}
+
+/// The first field of every message: who sent it, in which order, and when.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct Header {
+    /// The sending agent (or tool: the mission station, the simbridge).
+    pub sender: AgentId,
+    /// The sender's sequence number for this key; it grows by one per
+    /// sample, so a receiver can spot gaps and reordering.
+    pub seq: u64,
+    /// When the sample was produced.
+    pub stamp: Stamp,
+}
+
+impl Header {
+    /// A header from its three parts.
+    pub fn new(sender: AgentId, seq: u64, stamp: Stamp) -> Self {
+        Self { sender, seq, stamp }
+    }
+}
+
+/// The kind of robot. (Text formats such as TOML spell it `uav` / `ugv`;
+/// the wire uses the variant index.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RobotKind {
+    /// A quadcopter; its control output is an acceleration.
+    Uav,
+    /// A ground robot; its control output is a velocity.
+    Ugv,
+}
+
+/// What a robot is told to do with a command. (Text formats spell it
+/// `track` / `hold` / `stop`.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CmdMode {
+    /// Follow the setpoint (normal formation control).
+    Track,
+    /// Keep the current position (e.g. no goal yet, or stale neighbours).
+    Hold,
+    /// Stop moving (emergency stop engaged, or shutting down).
+    Stop,
+}
+
+/// An agent's published pose. Key: `pose/<id>`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The robot kind, so receivers can keep UAV and UGV lattices apart.
+    pub kind: RobotKind,
+    /// Position, world frame, metres.
+    pub q: [f64; 3],
+    /// Velocity, world frame, metres per second.
+    pub p: [f64; 3],
+    /// Heading about world z, radians.
+    pub yaw_rad: f64,
+}
+
+/// The measured state of one robot, from its driver or the simbridge.
+/// Key: `robot/<id>/state`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotState {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The robot kind.
+    pub kind: RobotKind,
+    /// Measured position, world frame, metres.
+    pub q: [f64; 3],
+    /// Measured velocity, world frame, metres per second.
+    pub p: [f64; 3],
+    /// Measured heading about world z, radians.
+    pub yaw_rad: f64,
+    /// Measured yaw rate, radians per second.
+    pub yaw_rate_rad_s: f64,
+}
+
+/// The setpoint of a [`RobotCmd`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Setpoint {
+    /// A velocity, given in both frames so a driver needs no yaw.
+    Velocity {
+        /// World frame, metres per second.
+        world: [f64; 3],
+        /// Body frame (x forward, y left, z up), metres per second:
+        /// `R(yaw)ᵀ · world`.
+        body: [f64; 3],
+        /// Yaw rate, radians per second.
+        yaw_rate_rad_s: f64,
+    },
+    /// Wheel speeds of a three-wheeled omni robot, radians per second.
+    WheelSpeeds {
+        /// One speed per wheel, in the driver's wheel order.
+        rad_s: [f64; 3],
+    },
+}
+
+/// A command from an agent to its robot. Key: `robot/<id>/cmd`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotCmd {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The sim tick (lockstep) or control-loop tick this command answers.
+    pub tick: u64,
+    /// What to do with the setpoint.
+    pub mode: CmdMode,
+    /// The setpoint.
+    pub setpoint: Setpoint,
+}
+
+/// One point of a goal trajectory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Waypoint {
+    /// Seconds after the goal's header stamp; `>= 0`, strictly increasing
+    /// along `Goal.waypoints`.
+    pub t_s: f64,
+    /// Reference position, world frame, metres.
+    pub q: [f64; 3],
+    /// Reference velocity, world frame, metres per second.
+    pub p: [f64; 3],
+}
+
+/// The formation's orientation reference (DESIGN §3, rotational potential).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OrientationRef {
+    /// The wanted angle about z of the vector from the centroid to
+    /// `agent`, radians.
+    pub reference_rad: f64,
+    /// The orientation agent.
+    pub agent: AgentId,
+}
+
+/// The mission goal. Key: `goal`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Goal {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// Reference position for the formation centroid, metres.
+    pub q_r: [f64; 3],
+    /// Reference velocity, metres per second.
+    pub p_r: [f64; 3],
+    /// An optional trajectory, at most
+    /// [`MAX_WAYPOINTS`](crate::limits::MAX_WAYPOINTS).
+    #[serde(deserialize_with = "bounded::waypoints")]
+    pub waypoints: Vec<Waypoint>,
+    /// An optional orientation reference.
+    pub orientation: Option<OrientationRef>,
+}
+
+/// The geometry of an obstacle (a β-agent).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Shape {
+    /// A sphere.
+    Sphere {
+        /// Centre, world frame, metres.
+        centre: [f64; 3],
+        /// Radius, metres, `> 0`.
+        radius: f64,
+    },
+    /// An infinite plane.
+    Wall {
+        /// Any point on the plane, metres.
+        point: [f64; 3],
+        /// Normal; non-zero, need not be unit length (receivers normalise).
+        normal: [f64; 3],
+    },
+}
+
+/// One obstacle. Not a message on its own: it travels inside [`Obstacles`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Obstacle {
+    /// Unique within one [`Obstacles`] message.
+    pub id: ObstacleId,
+    /// Geometry.
+    pub shape: Shape,
+    /// Velocity of a moving obstacle, metres per second (zero if static).
+    pub velocity: [f64; 3],
+}
+
+/// A set of obstacles. On key `obstacles` it is the full set (replacing any
+/// earlier one); on key `obstacle/<id>` it holds exactly the one obstacle
+/// with that id (an update of one obstacle).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Obstacles {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The obstacles, ids unique, at most
+    /// [`MAX_OBSTACLES`](crate::limits::MAX_OBSTACLES).
+    #[serde(deserialize_with = "bounded::obstacles")]
+    pub obstacles: Vec<Obstacle>,
+}
+
+/// One UGV's cluster of UAVs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClusterMsg {
+    /// The UGV that serves this cluster.
+    pub ugv: AgentId,
+    /// The cluster centre, world frame, metres.
+    pub centre: [f64; 3],
+    /// The UAVs in the cluster, at most
+    /// [`MAX_CLUSTER_MEMBERS`](crate::limits::MAX_CLUSTER_MEMBERS); a UAV is
+    /// in at most one cluster of an assignment.
+    #[serde(deserialize_with = "bounded::members")]
+    pub members: Vec<AgentId>,
+}
+
+/// The elected coordinator's UAV-to-UGV assignment. Key: `coord/assignment`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Assignment {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The election term; receivers ignore terms lower than the highest
+    /// seen (fencing).
+    pub term: u64,
+    /// The leader that computed this assignment.
+    pub leader: AgentId,
+    /// One cluster per live UGV, UGV ids unique, at most
+    /// [`MAX_CLUSTERS`](crate::limits::MAX_CLUSTERS).
+    #[serde(deserialize_with = "bounded::clusters")]
+    pub clusters: Vec<ClusterMsg>,
+}
+
+/// Emergency stop. Key: `estop`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Estop {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// `true` engages the stop; `false` releases it.
+    pub engaged: bool,
+    /// Human-readable reason, at most
+    /// [`MAX_STRING_BYTES`](crate::limits::MAX_STRING_BYTES) bytes of UTF-8.
+    #[serde(deserialize_with = "bounded::text")]
+    pub reason: String,
+}
+
+/// One control step of one agent, every term separately. Key:
+/// `telemetry/<id>`.
+///
+/// The terms are accelerations for a UAV and velocities for a UGV (the
+/// law's output), world frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The mode of the command this step produced.
+    pub mode: CmdMode,
+    /// Formation gradient term `c1α Σ φ_α n_ij`.
+    pub grad: [f64; 3],
+    /// Velocity consensus term `c2α Σ a_ij (p_j − p_i)`.
+    pub cons: [f64; 3],
+    /// Integral term `c3α ∫ e_i dt`.
+    pub int: [f64; 3],
+    /// Obstacle (β) term.
+    pub beta: [f64; 3],
+    /// Navigation (γ) term.
+    pub gamma: [f64; 3],
+    /// Orientation (δ) term.
+    pub delta: [f64; 3],
+    /// Sum of the terms, before limits.
+    pub total: [f64; 3],
+    /// The output after limits (saturation, geofence).
+    pub u: [f64; 3],
+    /// The neighbours used this step, at most
+    /// [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS).
+    #[serde(deserialize_with = "bounded::neighbours")]
+    pub neighbours: Vec<AgentId>,
+    /// Time since the previous step started, microseconds.
+    pub loop_period_us: u32,
+    /// Time this step took to compute, microseconds.
+    pub compute_us: u32,
+    /// Samples dropped as malformed so far (see [`reject`](crate::reject)).
+    pub dropped_samples: u64,
+}
+
+/// The simbridge's lockstep clock. Key: `sim/clock`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SimClock {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// The tick agents must answer (their [`RobotCmd::tick`]).
+    pub tick: u64,
+    /// Step length, seconds, `> 0`.
+    pub dt_s: f64,
+    /// Simulated time at this tick, seconds, `>= 0`.
+    pub t_s: f64,
+}
+
+pub(crate) mod sealed {
+    /// Keeps the set of wire messages closed: only this crate's types can be
+    /// encoded, so the decoder only ever meets the serde shapes it supports.
+    pub trait Sealed {}
+}
+
+/// A wire message: one Zenoh payload type.
+pub trait Message:
+    Serialize + serde::de::DeserializeOwned + sealed::Sealed + std::fmt::Debug
+{
+    /// The type name, the first element of every error path.
+    const NAME: &'static str;
+
+    /// Checks the rules the type system cannot: finite floats, length
+    /// bounds, positive radii, non-zero normals, unique ids, increasing
+    /// waypoint times. [`encode`](crate::encode) refuses a message that fails
+    /// and [`decode`](crate::decode) never returns one.
+    fn validate(&self) -> Result<(), ValidationError>;
+
+    /// The message header.
+    fn header(&self) -> &Header;
+}
+
+fn vec3s(path: &Path<'_>, fields: &[(&'static str, &[f64; 3])]) -> Check {
+    for (name, value) in fields {
+        vec3(value, &path.field(name))?;
+    }
+    Ok(())
+}
+
+macro_rules! message {
+    ($ty:ident, |$m:ident, $path:ident| $body:block) => {
+        impl sealed::Sealed for $ty {}
+
+        impl Message for $ty {
+            const NAME: &'static str = stringify!($ty);
+
+            fn validate(&self) -> Result<(), ValidationError> {
+                let $m = self;
+                let $path = Path::root(Self::NAME);
+                $body
+            }
+
+            fn header(&self) -> &Header {
+                &self.header
+            }
+        }
+    };
+}
+
+message!(Pose, |m, path| {
+    vec3s(&path, &[("q", &m.q), ("p", &m.p)])?;
+    finite(m.yaw_rad, &path.field("yaw_rad"))
+});
+
+message!(RobotState, |m, path| {
+    vec3s(&path, &[("q", &m.q), ("p", &m.p)])?;
+    finite(m.yaw_rad, &path.field("yaw_rad"))?;
+    finite(m.yaw_rate_rad_s, &path.field("yaw_rate_rad_s"))
+});
+
+message!(RobotCmd, |m, path| {
+    let setpoint = path.field("setpoint");
+    match &m.setpoint {
+        Setpoint::Velocity {
+            world,
+            body,
+            yaw_rate_rad_s,
+        } => {
+            let v = setpoint.variant("Velocity");
+            vec3s(&v, &[("world", world), ("body", body)])?;
+            finite(*yaw_rate_rad_s, &v.field("yaw_rate_rad_s"))
+        }
+        Setpoint::WheelSpeeds { rad_s } => {
+            vec3(rad_s, &setpoint.variant("WheelSpeeds").field("rad_s"))
+        }
+    }
+});
+
+message!(Goal, |m, path| {
+    vec3s(&path, &[("q_r", &m.q_r), ("p_r", &m.p_r)])?;
+    let waypoints = path.field("waypoints");
+    max_len(m.waypoints.len(), limits::MAX_WAYPOINTS, &waypoints)?;
+    let mut previous: Option<f64> = None;
+    for (i, w) in m.waypoints.iter().enumerate() {
+        let wp = waypoints.index(i);
+        let t = wp.field("t_s");
+        non_negative(w.t_s, &t)?;
+        if let Some(prev) = previous {
+            if w.t_s <= prev {
+                return Err(t.error(crate::Violation::NotIncreasing {
+                    previous: prev,
+                    value: w.t_s,
+                }));
+            }
+        }
+        previous = Some(w.t_s);
+        vec3s(&wp, &[("q", &w.q), ("p", &w.p)])?;
+    }
+    if let Some(o) = &m.orientation {
+        finite(
+            o.reference_rad,
+            &path.field("orientation").field("reference_rad"),
+        )?;
+    }
+    Ok(())
+});
+
+message!(Obstacles, |m, path| {
+    let list = path.field("obstacles");
+    max_len(m.obstacles.len(), limits::MAX_OBSTACLES, &list)?;
+    let mut ids = Unique::default();
+    for (i, o) in m.obstacles.iter().enumerate() {
+        let ob = list.index(i);
+        ids.insert(o.id.as_str(), &ob.field("id"))?;
+        let shape = ob.field("shape");
+        match &o.shape {
+            Shape::Sphere { centre, radius } => {
+                let s = shape.variant("Sphere");
+                vec3(centre, &s.field("centre"))?;
+                positive(*radius, &s.field("radius"))?;
+            }
+            Shape::Wall { point, normal } => {
+                let w = shape.variant("Wall");
+                vec3(point, &w.field("point"))?;
+                non_zero_vec3(normal, &w.field("normal"))?;
+            }
+        }
+        vec3(&o.velocity, &ob.field("velocity"))?;
+    }
+    Ok(())
+});
+
+message!(Assignment, |m, path| {
+    let list = path.field("clusters");
+    max_len(m.clusters.len(), limits::MAX_CLUSTERS, &list)?;
+    let mut ugvs = Unique::default();
+    let mut uavs = Unique::default();
+    for (i, c) in m.clusters.iter().enumerate() {
+        let cl = list.index(i);
+        ugvs.insert(c.ugv.as_str(), &cl.field("ugv"))?;
+        vec3(&c.centre, &cl.field("centre"))?;
+        let members = cl.field("members");
+        max_len(c.members.len(), limits::MAX_CLUSTER_MEMBERS, &members)?;
+        for (j, id) in c.members.iter().enumerate() {
+            uavs.insert(id.as_str(), &members.index(j))?;
+        }
+    }
+    Ok(())
+});
+
+message!(Estop, |m, path| {
+    max_len(
+        m.reason.len(),
+        limits::MAX_STRING_BYTES,
+        &path.field("reason"),
+    )
+});
+
+message!(Telemetry, |m, path| {
+    vec3s(
+        &path,
+        &[
+            ("grad", &m.grad),
+            ("cons", &m.cons),
+            ("int", &m.int),
+            ("beta", &m.beta),
+            ("gamma", &m.gamma),
+            ("delta", &m.delta),
+            ("total", &m.total),
+            ("u", &m.u),
+        ],
+    )?;
+    max_len(
+        m.neighbours.len(),
+        limits::MAX_NEIGHBOURS,
+        &path.field("neighbours"),
+    )
+});
+
+message!(SimClock, |m, path| {
+    positive(m.dt_s, &path.field("dt_s"))?;
+    non_negative(m.t_s, &path.field("t_s"))
+});

@@ -1,0 +1,413 @@
+//! Sample messages (the golden instances) and proptest strategies that
+//! generate valid messages.
+
+use flockmesh_schemas::limits;
+use flockmesh_schemas::{
+    AgentId, Assignment, ClusterMsg, CmdMode, Estop, FleetName, Goal, Header, Obstacle, ObstacleId,
+    Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,
+    Stamp, Telemetry, Waypoint,
+};
+use proptest::prelude::*;
+
+pub fn id(s: &str) -> AgentId {
+    AgentId::new(s).expect("test id is valid")
+}
+
+pub fn header(sender: &str, seq: u64, stamp: Stamp) -> Header {
+    Header::new(id(sender), seq, stamp)
+}
+
+// ---- the golden instances: exact binary fractions, so hex dumps and the
+// ---- README's Python output are easy to read.
+
+pub fn pose() -> Pose {
+    Pose {
+        header: header("uav-1", 42, Stamp::Tick(7)),
+        kind: RobotKind::Uav,
+        q: [1.0, -2.5, 0.75],
+        p: [0.25, 0.0, -0.125],
+        yaw_rad: 1.5,
+    }
+}
+
+pub fn robot_state() -> RobotState {
+    RobotState {
+        header: header("ugv-1", 1000, Stamp::UnixNanos(1_700_000_000_000_000_000)),
+        kind: RobotKind::Ugv,
+        q: [3.0, 4.0, 0.0],
+        p: [-0.5, 0.5, 0.0],
+        yaw_rad: -1.0,
+        yaw_rate_rad_s: 0.125,
+    }
+}
+
+pub fn robot_cmd_velocity() -> RobotCmd {
+    RobotCmd {
+        header: header("uav-1", 43, Stamp::Tick(7)),
+        tick: 7,
+        mode: CmdMode::Track,
+        setpoint: Setpoint::Velocity {
+            world: [0.5, -0.25, 0.0],
+            body: [0.25, 0.5, 0.0],
+            yaw_rate_rad_s: 0.0,
+        },
+    }
+}
+
+pub fn robot_cmd_wheels() -> RobotCmd {
+    RobotCmd {
+        header: header("ugv-1", 9, Stamp::Tick(8)),
+        tick: 8,
+        mode: CmdMode::Hold,
+        setpoint: Setpoint::WheelSpeeds {
+            rad_s: [1.5, -0.75, -0.75],
+        },
+    }
+}
+
+pub fn goal() -> Goal {
+    Goal {
+        header: header("station", 3, Stamp::UnixNanos(1_000_000_000)),
+        q_r: [10.0, 0.0, 1.5],
+        p_r: [0.0, 0.0, 0.0],
+        waypoints: vec![
+            Waypoint {
+                t_s: 0.0,
+                q: [0.0, 0.0, 1.5],
+                p: [0.5, 0.0, 0.0],
+            },
+            Waypoint {
+                t_s: 20.0,
+                q: [10.0, 0.0, 1.5],
+                p: [0.0, 0.0, 0.0],
+            },
+        ],
+        orientation: Some(OrientationRef {
+            reference_rad: 0.5,
+            agent: id("uav-2"),
+        }),
+    }
+}
+
+pub fn obstacles() -> Obstacles {
+    Obstacles {
+        header: header("station", 4, Stamp::Tick(0)),
+        obstacles: vec![
+            Obstacle {
+                id: ObstacleId::new("pillar").unwrap(),
+                shape: Shape::Sphere {
+                    centre: [5.0, 1.0, 0.0],
+                    radius: 0.5,
+                },
+                velocity: [0.0, 0.0, 0.0],
+            },
+            Obstacle {
+                id: ObstacleId::new("north-wall").unwrap(),
+                shape: Shape::Wall {
+                    point: [0.0, 8.0, 0.0],
+                    normal: [0.0, -1.0, 0.0],
+                },
+                velocity: [0.0, 0.0, 0.0],
+            },
+        ],
+    }
+}
+
+pub fn assignment() -> Assignment {
+    Assignment {
+        header: header("ugv-1", 12, Stamp::Tick(100)),
+        term: 3,
+        leader: id("ugv-1"),
+        clusters: vec![
+            ClusterMsg {
+                ugv: id("ugv-1"),
+                centre: [1.0, 2.0, 1.5],
+                members: vec![id("uav-1"), id("uav-2")],
+            },
+            ClusterMsg {
+                ugv: id("ugv-2"),
+                centre: [-4.0, 0.5, 1.5],
+                members: vec![id("uav-3")],
+            },
+        ],
+    }
+}
+
+pub fn estop() -> Estop {
+    Estop {
+        header: header("station", 5, Stamp::UnixNanos(1_700_000_000_000_000_000)),
+        engaged: true,
+        reason: "operator".to_owned(),
+    }
+}
+
+pub fn telemetry() -> Telemetry {
+    Telemetry {
+        header: header("uav-1", 44, Stamp::Tick(7)),
+        mode: CmdMode::Track,
+        grad: [0.125, 0.0, 0.0],
+        cons: [0.0, 0.25, 0.0],
+        int: [0.0, 0.0, 0.5],
+        beta: [-0.5, 0.0, 0.0],
+        gamma: [0.0, -1.0, 0.0],
+        delta: [0.0, 0.0, 0.0625],
+        total: [-0.375, -0.75, 0.5625],
+        u: [-0.375, -0.75, 0.5625],
+        neighbours: vec![id("uav-2"), id("uav-3")],
+        loop_period_us: 20_000,
+        compute_us: 150,
+        dropped_samples: 2,
+    }
+}
+
+pub fn sim_clock() -> SimClock {
+    SimClock {
+        header: header("simbridge", 7, Stamp::Tick(7)),
+        tick: 7,
+        dt_s: 0.02,
+        t_s: 0.14,
+    }
+}
+
+// ---- strategies for valid messages.
+
+pub fn id_string() -> impl Strategy<Value = String> {
+    "[A-Za-z0-9_-]{1,64}"
+}
+
+pub fn agent_id() -> impl Strategy<Value = AgentId> {
+    id_string().prop_map(|s| AgentId::new(s).unwrap())
+}
+
+pub fn fleet() -> impl Strategy<Value = FleetName> {
+    id_string().prop_map(|s| FleetName::new(s).unwrap())
+}
+
+pub fn obstacle_id() -> impl Strategy<Value = ObstacleId> {
+    id_string().prop_map(|s| ObstacleId::new(s).unwrap())
+}
+
+/// Any finite f64, subnormals, zeros of both signs and extremes included.
+pub fn finite() -> impl Strategy<Value = f64> {
+    use proptest::num::f64 as F;
+    F::POSITIVE | F::NEGATIVE | F::NORMAL | F::SUBNORMAL | F::ZERO
+}
+
+pub fn vec3() -> impl Strategy<Value = [f64; 3]> {
+    proptest::array::uniform3(finite())
+}
+
+pub fn stamp() -> impl Strategy<Value = Stamp> {
+    prop_oneof![
+        any::<u64>().prop_map(Stamp::Tick),
+        any::<u64>().prop_map(Stamp::UnixNanos)
+    ]
+}
+
+pub fn header_s() -> impl Strategy<Value = Header> {
+    (agent_id(), any::<u64>(), stamp()).prop_map(|(s, q, t)| Header::new(s, q, t))
+}
+
+pub fn kind() -> impl Strategy<Value = RobotKind> {
+    prop_oneof![Just(RobotKind::Uav), Just(RobotKind::Ugv)]
+}
+
+pub fn mode() -> impl Strategy<Value = CmdMode> {
+    prop_oneof![
+        Just(CmdMode::Track),
+        Just(CmdMode::Hold),
+        Just(CmdMode::Stop)
+    ]
+}
+
+pub fn pose_s() -> impl Strategy<Value = Pose> {
+    (header_s(), kind(), vec3(), vec3(), finite()).prop_map(|(header, kind, q, p, yaw_rad)| Pose {
+        header,
+        kind,
+        q,
+        p,
+        yaw_rad,
+    })
+}
+
+pub fn robot_state_s() -> impl Strategy<Value = RobotState> {
+    (header_s(), kind(), vec3(), vec3(), finite(), finite()).prop_map(
+        |(header, kind, q, p, yaw_rad, yaw_rate_rad_s)| RobotState {
+            header,
+            kind,
+            q,
+            p,
+            yaw_rad,
+            yaw_rate_rad_s,
+        },
+    )
+}
+
+pub fn setpoint() -> impl Strategy<Value = Setpoint> {
+    prop_oneof![
+        (vec3(), vec3(), finite()).prop_map(|(world, body, yaw_rate_rad_s)| Setpoint::Velocity {
+            world,
+            body,
+            yaw_rate_rad_s
+        }),
+        vec3().prop_map(|rad_s| Setpoint::WheelSpeeds { rad_s }),
+    ]
+}
+
+pub fn robot_cmd_s() -> impl Strategy<Value = RobotCmd> {
+    (header_s(), any::<u64>(), mode(), setpoint()).prop_map(|(header, tick, mode, setpoint)| {
+        RobotCmd {
+            header,
+            tick,
+            mode,
+            setpoint,
+        }
+    })
+}
+
+pub fn goal_s() -> impl Strategy<Value = Goal> {
+    let waypoints =
+        proptest::collection::vec((0.0..1e6f64, vec3(), vec3()), 0..8).prop_map(|mut raw| {
+            // Strictly increasing, non-negative times.
+            raw.sort_by(|a, b| a.0.total_cmp(&b.0));
+            raw.dedup_by(|a, b| a.0 == b.0);
+            raw.into_iter()
+                .map(|(t_s, q, p)| Waypoint { t_s, q, p })
+                .collect::<Vec<_>>()
+        });
+    let orientation =
+        proptest::option::of((finite(), agent_id()).prop_map(|(reference_rad, agent)| {
+            OrientationRef {
+                reference_rad,
+                agent,
+            }
+        }));
+    (header_s(), vec3(), vec3(), waypoints, orientation).prop_map(
+        |(header, q_r, p_r, waypoints, orientation)| Goal {
+            header,
+            q_r,
+            p_r,
+            waypoints,
+            orientation,
+        },
+    )
+}
+
+pub fn shape() -> impl Strategy<Value = Shape> {
+    prop_oneof![
+        (vec3(), 1e-9..1e9f64).prop_map(|(centre, radius)| Shape::Sphere { centre, radius }),
+        (
+            vec3(),
+            vec3().prop_filter("non-zero normal", |n| n.iter().any(|&c| c != 0.0))
+        )
+            .prop_map(|(point, normal)| Shape::Wall { point, normal }),
+    ]
+}
+
+pub fn obstacles_s() -> impl Strategy<Value = Obstacles> {
+    let list =
+        proptest::collection::btree_map(obstacle_id(), (shape(), vec3()), 0..6).prop_map(|m| {
+            m.into_iter()
+                .map(|(id, (shape, velocity))| Obstacle {
+                    id,
+                    shape,
+                    velocity,
+                })
+                .collect::<Vec<_>>()
+        });
+    (header_s(), list).prop_map(|(header, obstacles)| Obstacles { header, obstacles })
+}
+
+pub fn assignment_s() -> impl Strategy<Value = Assignment> {
+    let ugvs = proptest::collection::btree_set(agent_id(), 0..5);
+    let uavs = proptest::collection::btree_set(agent_id(), 0..12);
+    (
+        header_s(),
+        any::<u64>(),
+        agent_id(),
+        ugvs,
+        uavs,
+        proptest::collection::vec(vec3(), 5),
+        any::<u64>(),
+    )
+        .prop_map(|(header, term, leader, ugvs, uavs, centres, split)| {
+            let n = ugvs.len();
+            let mut clusters: Vec<ClusterMsg> = ugvs
+                .into_iter()
+                .zip(centres)
+                .map(|(ugv, centre)| ClusterMsg {
+                    ugv,
+                    centre,
+                    members: Vec::new(),
+                })
+                .collect();
+            if n > 0 {
+                // Spread the UAVs over the clusters, each in exactly one.
+                for (i, uav) in uavs.into_iter().enumerate() {
+                    let k = (split.rotate_left(i as u32 * 7) as usize) % n;
+                    clusters[k].members.push(uav);
+                }
+            }
+            Assignment {
+                header,
+                term,
+                leader,
+                clusters,
+            }
+        })
+}
+
+pub fn estop_s() -> impl Strategy<Value = Estop> {
+    // At most 64 chars of at most 4 bytes each: within MAX_STRING_BYTES.
+    let reason = proptest::collection::vec(any::<char>(), 0..=limits::MAX_STRING_BYTES / 4)
+        .prop_map(String::from_iter);
+    (header_s(), any::<bool>(), reason).prop_map(|(header, engaged, reason)| Estop {
+        header,
+        engaged,
+        reason,
+    })
+}
+
+pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
+    let terms = proptest::collection::vec(vec3(), 8);
+    (
+        header_s(),
+        mode(),
+        terms,
+        proptest::collection::vec(agent_id(), 0..8),
+        any::<u32>(),
+        any::<u32>(),
+        any::<u64>(),
+    )
+        .prop_map(
+            |(header, mode, t, neighbours, loop_period_us, compute_us, dropped_samples)| {
+                Telemetry {
+                    header,
+                    mode,
+                    grad: t[0],
+                    cons: t[1],
+                    int: t[2],
+                    beta: t[3],
+                    gamma: t[4],
+                    delta: t[5],
+                    total: t[6],
+                    u: t[7],
+                    neighbours,
+                    loop_period_us,
+                    compute_us,
+                    dropped_samples,
+                }
+            },
+        )
+}
+
+pub fn sim_clock_s() -> impl Strategy<Value = SimClock> {
+    (header_s(), any::<u64>(), 1e-9..10.0f64, 0.0..1e9f64).prop_map(|(header, tick, dt_s, t_s)| {
+        SimClock {
+            header,
+            tick,
+            dt_s,
+            t_s,
+        }
+    })
+}

@@ -1,0 +1,19 @@
+//! Flockmesh simulator: robot models, scenarios, runners, metrics and reports.
+//!
+//! - [`scenario`]: scenario files (TOML) parsed and validated.
+//! - [`runner`]: the pure runner ([`runner::simulate`], [`runner::run_pure`]).
+//! - [`output`]: the run folder writers.
+//! - [`metrics`]: DESIGN §7 metrics and the `[expect]` checks.
+//! - [`model`], [`grid`]: robot models and the spatial grid.
+//! - [`report`]: plots of a run folder.
+
+pub mod grid;
+pub mod metrics;
+pub mod model;
+pub mod output;
+pub mod report;
+pub mod runner;
+pub mod scenario;
+
+pub use runner::{run_pure, simulate, Run, RunError, RunOptions, RunSummary};
+pub use scenario::{Scenario, ScenarioError};

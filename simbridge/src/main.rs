@@ -1,0 +1,287 @@
+//! `flockmesh-simbridge`: run and validate scenarios.
+//!
+//! ```text
+//! flockmesh-simbridge run SCENARIO [--mode pure] [--out DIR] [--duration S]
+//!                         [--seed N] [--no-plots] [--force] [--check]
+//! flockmesh-simbridge validate SCENARIO...
+//! ```
+//!
+//! Exit codes:
+//! - 0: success (for `run`, also when `[expect]` checks fail, unless `--check`);
+//! - 1: the scenario is invalid, the run failed, or the output folder
+//!   could not be written (or is not empty and `--force` was not given);
+//! - 2: bad command line (clap);
+//! - 3: `run --check` and at least one `[expect]` check failed.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use flockmesh_simbridge::metrics::Metrics;
+use flockmesh_simbridge::output::files;
+use flockmesh_simbridge::runner::{run_pure, RunOptions, RunSummary};
+use flockmesh_simbridge::scenario::Scenario;
+
+/// Exit code of `run --check` when an expectation fails.
+const EXIT_CHECK_FAILED: u8 = 3;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "flockmesh-simbridge",
+    version,
+    about = "Flockmesh simulator: run and validate scenarios"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate a scenario and write its run folder.
+    Run(RunArgs),
+    /// Load scenarios and report every error; exits 1 if any is invalid.
+    Validate {
+        /// Scenario files.
+        #[arg(required = true)]
+        scenarios: Vec<PathBuf>,
+    },
+}
+
+/// How the fleet is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Mode {
+    /// In-process lockstep, no Zenoh.
+    Pure,
+}
+
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// The scenario file (TOML).
+    scenario: PathBuf,
+    /// Simulation mode.
+    #[arg(long, value_enum, default_value_t = Mode::Pure)]
+    mode: Mode,
+    /// Run folder [default: runs/<name>-<seed>/ under the current directory].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Simulated time in seconds (overrides scenario.duration_s).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Seed (overrides scenario.seed).
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Do not render plots.
+    #[arg(long)]
+    no_plots: bool,
+    /// Write into a non-empty run folder (the run's own files are replaced).
+    #[arg(long)]
+    force: bool,
+    /// Exit with code 3 when an [expect] check fails.
+    #[arg(long)]
+    check: bool,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run(args) => run(&args),
+        Command::Validate { scenarios } => Ok(validate(&scenarios)),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn validate(paths: &[PathBuf]) -> ExitCode {
+    let mut failed = 0;
+    for path in paths {
+        match Scenario::load(path) {
+            Ok(s) => println!(
+                "ok    {} ({}: {} agents, {} ticks)",
+                path.display(),
+                s.name(),
+                s.agents().len(),
+                s.ticks()
+            ),
+            Err(e) => {
+                failed += 1;
+                println!("error {e}");
+            }
+        }
+    }
+    if failed > 0 {
+        eprintln!("{failed} of {} scenario(s) invalid", paths.len());
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// Refuses a non-empty folder unless `force`; with `force`, removes the
+/// files a run writes (and nothing else) so no stale file survives.
+fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    let mut entries = std::fs::read_dir(dir)
+        .with_context(|| format!("cannot read the output folder {}", dir.display()))?;
+    if entries.next().is_none() {
+        return Ok(());
+    }
+    if !force {
+        bail!(
+            "the output folder {} is not empty (use --force to overwrite, or --out DIR)",
+            dir.display()
+        );
+    }
+    for name in files::ALL {
+        let path = dir.join(name);
+        if path.is_file() {
+            std::fs::remove_file(&path)
+                .with_context(|| format!("cannot remove {}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
+fn run(args: &RunArgs) -> Result<ExitCode> {
+    let Mode::Pure = args.mode;
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(seed) = args.seed {
+        scenario = scenario.with_seed(seed);
+    }
+    if let Some(duration) = args.duration {
+        scenario = scenario.with_duration(duration)?;
+    }
+    let out_dir = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-{}", scenario.name(), scenario.seed()))
+    });
+    prepare_out_dir(&out_dir, args.force)?;
+    tracing::info!(scenario = scenario.name(), out = %out_dir.display(), "running");
+    let options = RunOptions {
+        out_dir: out_dir.clone(),
+        progress: true,
+        duration_s: None,
+    };
+    let summary = run_pure(&scenario, &options)
+        .with_context(|| format!("run of {} failed", args.scenario.display()))?;
+
+    let plots = if args.no_plots {
+        Vec::new()
+    } else {
+        match flockmesh_simbridge::report::render(&out_dir) {
+            Ok(p) => p,
+            Err(e) => {
+                // The run folder is complete; a plotting failure is reported
+                // but does not undo the run.
+                eprintln!("warning: plots not rendered: {e:#}");
+                Vec::new()
+            }
+        }
+    };
+    print_summary(&summary, plots.len());
+    if args.check && !summary.metrics.all_checks_passed {
+        return Ok(ExitCode::from(EXIT_CHECK_FAILED));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or("-".to_string(), |x| format!("{x:.4} {unit}"))
+}
+
+fn print_summary(s: &RunSummary, plots: usize) {
+    let m: &Metrics = &s.metrics;
+    let row = |k: &str, v: String| println!("  {k:<30} {v}");
+    println!(
+        "run {} (seed {}) -> {}",
+        s.name,
+        s.seed,
+        s.run_dir.display()
+    );
+    row(
+        "agents",
+        format!("{} ({} UAV, {} UGV)", s.agents, s.uavs, s.ugvs),
+    );
+    row(
+        "ticks",
+        format!("{} ({:.2} s simulated)", s.ticks, s.simulated_s),
+    );
+    row("wall time", format!("{:.3} s", s.wall_time_s));
+    row("real-time factor", format!("{:.1}x", s.real_time_factor));
+    if let Some(f) = &m.formation {
+        row(
+            "formation error final mean",
+            fmt_opt(f.error_final_mean_m, "m"),
+        );
+        row(
+            "formation error final max",
+            fmt_opt(f.error_final_max_m, "m"),
+        );
+        row(
+            "deviation energy final",
+            format!("{:.6} m^2", f.deviation_energy_final),
+        );
+    }
+    if let Some(g) = &m.goal {
+        row("goal error final", format!("{:.4} m", g.error_final_m));
+        row("goal settling time", fmt_opt(g.settling_time_s, "s"));
+    }
+    if let Some(o) = &m.orientation {
+        row(
+            "orientation error final",
+            format!("{:.3} deg", o.error_final_deg),
+        );
+    }
+    if let Some(o) = &m.obstacles {
+        row(
+            "obstacle clearance min",
+            format!("{:.4} m", o.clearance_min_m),
+        );
+    }
+    if let Some(i) = &m.inter_agent {
+        row(
+            "min inter-agent distance",
+            format!("{:.4} m ({}-{})", i.min_distance_m, i.pair[0], i.pair[1]),
+        );
+    }
+    for u in &m.ugvs {
+        row(
+            &format!("{} cluster error final", u.ugv),
+            fmt_opt(u.final_error_m, "m"),
+        );
+    }
+    if let Some(c) = &m.clusters {
+        row(
+            "cluster reconfigurations",
+            format!("{} ({:.2}/min)", c.reconfigurations, c.per_minute),
+        );
+    }
+    row("plots", plots.to_string());
+    if !m.checks.is_empty() {
+        println!("checks:");
+        for c in &m.checks {
+            println!(
+                "  {} {:<34} {} {} {}",
+                if c.passed { "PASS" } else { "FAIL" },
+                c.name,
+                c.value.map_or("-".to_string(), |v| format!("{v:.4}")),
+                c.comparison,
+                c.bound
+            );
+        }
+    }
+}

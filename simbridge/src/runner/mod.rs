@@ -1,0 +1,231 @@
+//! The pure runner: the whole fleet in one process, in lockstep, no Zenoh,
+//! no threads.
+//!
+//! Two entry points over the same [`Simulation`]:
+//! - [`simulate`]: runs a scenario to the end and returns every record in
+//!   memory ([`Run`]); no files, no clock. Tests and sweeps use it.
+//! - [`run_pure`]: the same, streaming the records into a run folder
+//!   (`output`), then computing `metrics` and writing them. This is the
+//!   shell: it touches the file system, and reads the wall clock only to
+//!   report the real-time factor and to decide whether to show a progress
+//!   bar; neither reaches a file, so run folders stay byte-reproducible.
+
+mod record;
+mod sim;
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use flockmesh_agent::law::LawError;
+
+pub use record::{
+    AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
+    Run, TickRecord,
+};
+pub use sim::Simulation;
+
+use crate::metrics::{self, Metrics};
+use crate::output::{OutputError, RunWriter};
+use crate::scenario::{AgentKind, Scenario, ScenarioError};
+
+/// Runs longer than this (wall time) get a progress bar, when asked for
+/// and stderr is a terminal.
+const PROGRESS_AFTER: Duration = Duration::from_secs(2);
+
+/// Why a run stopped.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// An override (e.g. `--duration`) is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// A plant, noise source or formation could not be built.
+    #[error("agent {agent}: cannot set up the simulation: {reason}")]
+    Setup {
+        /// The agent.
+        agent: String,
+        /// What failed.
+        reason: String,
+    },
+    /// The control law refused its inputs (a NaN reached it, ...).
+    #[error("tick {tick} (t = {t_s} s), agent {agent}: the control step failed: {error}")]
+    Law {
+        /// Tick.
+        tick: u64,
+        /// Its time (s).
+        t_s: f64,
+        /// The agent.
+        agent: String,
+        /// The law's error.
+        error: LawError,
+    },
+    /// Writing the run folder failed.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+/// Options of [`run_pure`].
+#[derive(Clone, Debug)]
+pub struct RunOptions {
+    /// The run folder (created if missing; existing files are overwritten).
+    pub out_dir: PathBuf,
+    /// Show a progress bar on stderr when the run takes more than a couple
+    /// of seconds and stderr is a terminal.
+    pub progress: bool,
+    /// Overrides `scenario.duration_s`.
+    pub duration_s: Option<f64>,
+}
+
+impl RunOptions {
+    /// Options writing to `out_dir`, no progress bar, the scenario's horizon.
+    pub fn new(out_dir: impl Into<PathBuf>) -> Self {
+        RunOptions {
+            out_dir: out_dir.into(),
+            progress: false,
+            duration_s: None,
+        }
+    }
+}
+
+/// What [`run_pure`] did.
+#[derive(Clone, Debug)]
+pub struct RunSummary {
+    /// The run folder.
+    pub run_dir: PathBuf,
+    /// Every file written.
+    pub files: Vec<PathBuf>,
+    /// `scenario.name`.
+    pub name: String,
+    /// Seed used.
+    pub seed: u64,
+    /// Fleet size.
+    pub agents: usize,
+    /// UAVs in the fleet.
+    pub uavs: usize,
+    /// UGVs in the fleet.
+    pub ugvs: usize,
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Simulated time (s).
+    pub simulated_s: f64,
+    /// Wall time of the simulation and writing (s).
+    pub wall_time_s: f64,
+    /// `simulated_s / wall_time_s`.
+    pub real_time_factor: f64,
+    /// The metrics and checks.
+    pub metrics: Metrics,
+}
+
+/// Runs `scenario` to its end in memory.
+pub fn simulate(scenario: &Scenario) -> Result<Run, RunError> {
+    let mut sim = Simulation::new(scenario)?;
+    let agents = sim.agent_infos();
+    let mut ticks = Vec::with_capacity(scenario.ticks() as usize);
+    while !sim.is_finished() {
+        ticks.push(sim.step()?);
+    }
+    Ok(Run {
+        agents,
+        dt_s: scenario.dt_s(),
+        ticks,
+        events: sim.finish(),
+    })
+}
+
+/// Runs `scenario` and writes its run folder (see `output`), returning a
+/// summary with the metrics.
+pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary, RunError> {
+    let scenario = match options.duration_s {
+        Some(d) => scenario.clone().with_duration(d)?,
+        None => scenario.clone(),
+    };
+    let started = Instant::now();
+    let mut sim = Simulation::new(&scenario)?;
+    let agents = sim.agent_infos();
+    let mut writer = RunWriter::create(&options.out_dir, &scenario, &agents)?;
+    let mut progress = Progress::new(options.progress, scenario.ticks());
+    let mut ticks = Vec::with_capacity(scenario.ticks() as usize);
+    while !sim.is_finished() {
+        let mut rec = sim.step()?;
+        writer.write_tick(&scenario, &rec)?;
+        // The metrics do not read the neighbour lists; dropping them keeps
+        // a long run's memory to a few hundred bytes per agent and tick.
+        for a in &mut rec.agents {
+            a.neighbours = Vec::new();
+        }
+        ticks.push(rec);
+        progress.tick(sim.tick(), started);
+    }
+    progress.finish();
+    let run = Run {
+        agents,
+        dt_s: scenario.dt_s(),
+        ticks,
+        events: sim.finish(),
+    };
+    let metrics = metrics::compute(&scenario, &run);
+    let files = writer.finish(&scenario, &run.events, &metrics)?;
+    let wall_time_s = started.elapsed().as_secs_f64();
+    let simulated_s = metrics.simulated_s;
+    let count = |kind| run.agents.iter().filter(|a| a.kind == kind).count();
+    Ok(RunSummary {
+        run_dir: options.out_dir.clone(),
+        files,
+        name: scenario.name().to_string(),
+        seed: scenario.seed(),
+        agents: run.agents.len(),
+        uavs: count(AgentKind::Uav),
+        ugvs: count(AgentKind::Ugv),
+        ticks: metrics.ticks,
+        simulated_s,
+        wall_time_s,
+        real_time_factor: if wall_time_s > 0.0 {
+            simulated_s / wall_time_s
+        } else {
+            f64::INFINITY
+        },
+        metrics,
+    })
+}
+
+/// A progress bar that appears only once a run has taken
+/// [`PROGRESS_AFTER`], and never when stderr is not a terminal.
+struct Progress {
+    enabled: bool,
+    total: u64,
+    bar: Option<indicatif::ProgressBar>,
+}
+
+impl Progress {
+    fn new(requested: bool, total: u64) -> Self {
+        Progress {
+            enabled: requested && std::io::stderr().is_terminal(),
+            total,
+            bar: None,
+        }
+    }
+
+    fn tick(&mut self, done: u64, started: Instant) {
+        if !self.enabled || done % 64 != 0 {
+            return;
+        }
+        if self.bar.is_none() && started.elapsed() >= PROGRESS_AFTER {
+            let bar = indicatif::ProgressBar::new(self.total);
+            if let Ok(style) = indicatif::ProgressStyle::with_template(
+                "{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} ticks (eta {eta})",
+            ) {
+                bar.set_style(style);
+            }
+            self.bar = Some(bar);
+        }
+        if let Some(bar) = &self.bar {
+            bar.set_position(done);
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(bar) = self.bar.take() {
+            bar.finish_and_clear();
+        }
+    }
+}

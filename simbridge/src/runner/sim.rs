@@ -1,0 +1,673 @@
+//! The lockstep simulation: one call to [`Simulation::step`] is one control
+//! tick for the whole fleet.
+//!
+//! Order within a tick `k` (time `t = k·dt`):
+//! 1. events: the goal waypoint in force, moving obstacles' centres;
+//! 2. measure: every robot's true state through its own [`NoiseSource`]
+//!    (stream = agent index in id order);
+//! 3. the neighbour view: the measured states `neighbour_delay_ticks` old
+//!    (tick 0 with a delay of 1 uses tick 0's, there being no older);
+//! 4. UAV candidates: a [`SpatialGrid`] over the view's UAV positions,
+//!    queried at each UAV's own current measurement with radius `r`, so the
+//!    candidates are exactly the UAVs the law will keep (the lattice is UAVs
+//!    only, DESIGN §4);
+//! 5. clustering every `cluster_period_ticks` on the view's positions;
+//!    each UGV then sees one virtual α-neighbour, its cluster centre
+//!    projected to the UGV's height (the thesis works in the plane), the
+//!    other UGVs as spheres and the scenario obstacles;
+//! 6. every controller steps in id order on the same instant's inputs;
+//! 7. every plant advances by `dt` with its command.
+//!
+//! Nothing here reads a clock or the file system; the only randomness is
+//! seeded from the scenario seed, so a scenario and a seed give the same
+//! records bit for bit.
+
+use flockmesh_agent::law::{Formation, Goal, Neighbour, Obstacle, OrientationRef, Terms};
+use flockmesh_agent::step::{Controller, ControllerState, Geofence, Limits, RobotKind, StepInput};
+use flockmesh_coordinator::clustering::{
+    ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
+};
+
+use super::record::{
+    AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
+    TickRecord,
+};
+use super::RunError;
+use crate::grid::SpatialGrid;
+use crate::model::{
+    Discretisation, MeasurementNoise, NoiseSource, OmniWheelGeometry, UavModel, UavParams, UgvModel,
+};
+use crate::scenario::{
+    virtual_neighbour_id, AgentKind, ClusterRuleSpec, LimitsSpec, Scenario, UavModelKind,
+    UgvModelKind, UgvSpec, Vec3,
+};
+
+/// Mixed into the scenario seed for the clusterer's RNG, so that its
+/// k-means++ draws are not the same stream as any agent's noise.
+const CLUSTER_SEED_SALT: u64 = 0x636c_7573_7465_7273; // "clusters"
+
+fn arr(v: &Vec3) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+// Most agents are UAVs, so boxing the large variant would add an
+// indirection to the common case to save memory on the rare one.
+#[allow(clippy::large_enum_variant)]
+enum Plant {
+    Uav(UavModel),
+    Ugv(UgvModel),
+}
+
+impl Plant {
+    fn position(&self) -> Vec3 {
+        match self {
+            Plant::Uav(m) => m.position(),
+            Plant::Ugv(m) => m.position(),
+        }
+    }
+    fn velocity(&self) -> Vec3 {
+        match self {
+            Plant::Uav(m) => m.velocity(),
+            Plant::Ugv(m) => m.velocity(),
+        }
+    }
+    fn yaw_rad(&self) -> f64 {
+        match self {
+            Plant::Uav(m) => m.yaw_rad(),
+            Plant::Ugv(m) => m.yaw_rad(),
+        }
+    }
+}
+
+struct SimAgent {
+    id: String,
+    kind: AgentKind,
+    plant: Plant,
+    controller: Controller,
+    noise: Option<NoiseSource>,
+}
+
+/// Per-UGV coupling state.
+struct UgvState {
+    /// Index of the UGV in the agent list.
+    agent: usize,
+    /// `cluster-<id>`.
+    virtual_id: String,
+    /// Member agent indices of the current cluster.
+    members: Vec<usize>,
+    /// Whether the centre was within range at the last tick.
+    in_range: bool,
+}
+
+/// A running simulation of one scenario. Build it with
+/// [`Simulation::new`], call [`Simulation::step`] until
+/// [`Simulation::is_finished`], collect the events with
+/// [`Simulation::take_events`] and close with [`Simulation::finish`].
+pub struct Simulation<'s> {
+    scenario: &'s Scenario,
+    tick: u64,
+    agents: Vec<SimAgent>,
+    /// Agent indices of the UAVs, ascending.
+    uavs: Vec<usize>,
+    ugvs: Vec<UgvState>,
+    clusterer: Option<Clusterer>,
+    clustered_once: bool,
+    /// Measured `(q, p)` of the previous tick (the delayed view).
+    previous: Option<Vec<(Vec3, Vec3)>>,
+    goal_index: Option<usize>,
+    /// Per obstacle, the number of knots already announced.
+    knots_reached: Vec<usize>,
+    events: Vec<Event>,
+}
+
+impl std::fmt::Debug for Simulation<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Simulation")
+            .field("scenario", &self.scenario.name())
+            .field("tick", &self.tick)
+            .field("agents", &self.agents.len())
+            .finish_non_exhaustive()
+    }
+}
+
+fn limits(spec: &LimitsSpec) -> Limits {
+    Limits {
+        max_speed: spec.max_speed,
+        max_accel: spec.max_accel,
+        geofence: spec.geofence.map(|(min, max)| Geofence { min, max }),
+    }
+}
+
+/// The two-point template of a UGV and its virtual cluster agent: the
+/// virtual point at the origin, the UGV at `d_ugv` in direction `angle`.
+fn ugv_formation(ugv_id: &str, virtual_id: &str, spec: &UgvSpec) -> Result<Formation, RunError> {
+    let mut template = std::collections::BTreeMap::new();
+    template.insert(virtual_id.to_string(), Vec3::zeros());
+    template.insert(
+        ugv_id.to_string(),
+        Vec3::new(spec.angle_rad.cos(), spec.angle_rad.sin(), 0.0) * spec.d_ugv,
+    );
+    Formation::shape(template).map_err(|error| RunError::Setup {
+        agent: ugv_id.to_string(),
+        reason: error.to_string(),
+    })
+}
+
+impl<'s> Simulation<'s> {
+    /// Builds every plant, controller and noise source at t = 0.
+    pub fn new(scenario: &'s Scenario) -> Result<Self, RunError> {
+        let dt = scenario.dt_s();
+        let noise = scenario.noise().map(|n| MeasurementNoise {
+            mean: n.mean,
+            std_dev: n.std_dev,
+        });
+        let mut agents = Vec::with_capacity(scenario.agents().len());
+        let mut uavs = Vec::new();
+        let mut ugvs = Vec::new();
+        for (index, spec) in scenario.agents().iter().enumerate() {
+            let setup = |reason: String| RunError::Setup {
+                agent: spec.id.clone(),
+                reason,
+            };
+            let noise = noise
+                .map(|n| NoiseSource::for_agent(scenario.seed(), index, n))
+                .transpose()
+                .map_err(|e| setup(e.to_string()))?;
+            let (plant, controller) = match spec.kind {
+                AgentKind::Uav => {
+                    let params = UavParams {
+                        discretisation: match scenario.models().uav {
+                            UavModelKind::Zoh => Discretisation::ZeroOrderHold,
+                            UavModelKind::Euler => Discretisation::ForwardEuler,
+                        },
+                        ..UavParams::crazyflie(dt)
+                    };
+                    let model = UavModel::with_params(params, spec.q, spec.p)
+                        .map_err(|e| setup(e.to_string()))?
+                        .with_yaw(spec.yaw_rad);
+                    uavs.push(index);
+                    // The velocity setpoint starts at the initial velocity,
+                    // so a UAV that starts moving is not commanded to stop.
+                    let controller = Controller::new(
+                        RobotKind::Uav,
+                        scenario.gains_uav().clone(),
+                        scenario.formation().formation.clone(),
+                        limits(scenario.limits(AgentKind::Uav)),
+                    )
+                    .with_state(ControllerState {
+                        velocity_setpoint: spec.p,
+                        ..ControllerState::default()
+                    });
+                    (Plant::Uav(model), controller)
+                }
+                AgentKind::Ugv => {
+                    let ugv_spec = scenario.ugv().ok_or_else(|| {
+                        setup("the fleet has UGVs but the scenario has no [ugv]".into())
+                    })?;
+                    let model = match scenario.models().ugv {
+                        UgvModelKind::Integrator => UgvModel::integrator(spec.q, spec.yaw_rad),
+                        UgvModelKind::Omni => {
+                            UgvModel::omni_wheel(OmniWheelGeometry::default(), spec.q, spec.yaw_rad)
+                        }
+                    }
+                    .map_err(|e| setup(e.to_string()))?;
+                    let virtual_id = virtual_neighbour_id(&spec.id);
+                    let controller = Controller::new(
+                        RobotKind::Ugv,
+                        scenario.gains_ugv().clone(),
+                        ugv_formation(&spec.id, &virtual_id, ugv_spec)?,
+                        limits(scenario.limits(AgentKind::Ugv)),
+                    );
+                    ugvs.push(UgvState {
+                        agent: index,
+                        virtual_id,
+                        members: Vec::new(),
+                        in_range: true,
+                    });
+                    (Plant::Ugv(model), controller)
+                }
+            };
+            agents.push(SimAgent {
+                id: spec.id.clone(),
+                kind: spec.kind,
+                plant,
+                controller,
+                noise,
+            });
+        }
+        let clusterer = match (scenario.ugv(), ugvs.is_empty()) {
+            (Some(spec), false) => Some(Clusterer::new(ClusterConfig {
+                rule: match spec.rule {
+                    ClusterRuleSpec::Thesis => ClusterRule::Thesis,
+                    ClusterRuleSpec::Stable {
+                        restarts,
+                        margin_m,
+                        hold_time_s,
+                    } => ClusterRule::Stable(StableParams {
+                        restarts,
+                        margin_m,
+                        hold_time_s,
+                    }),
+                },
+                max_iterations: spec.max_iterations,
+                seed: scenario.seed() ^ CLUSTER_SEED_SALT,
+            })),
+            _ => None,
+        };
+        let events = vec![Event {
+            tick: 0,
+            t: 0.0,
+            kind: EventKind::RunStarted {
+                name: scenario.name().to_string(),
+                seed: scenario.seed(),
+                agents: agents.len(),
+                ticks: scenario.ticks(),
+                dt_s: dt,
+            },
+        }];
+        Ok(Simulation {
+            scenario,
+            tick: 0,
+            agents,
+            uavs,
+            ugvs,
+            clusterer,
+            clustered_once: false,
+            previous: None,
+            goal_index: None,
+            knots_reached: vec![1; scenario.obstacles().len()],
+            events,
+        })
+    }
+
+    /// The agents in id order.
+    pub fn agent_infos(&self) -> Vec<AgentInfo> {
+        self.agents
+            .iter()
+            .map(|a| AgentInfo {
+                id: a.id.clone(),
+                kind: a.kind,
+            })
+            .collect()
+    }
+
+    /// The next tick to simulate.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Whether every tick of the scenario has been simulated.
+    pub fn is_finished(&self) -> bool {
+        self.tick >= self.scenario.ticks()
+    }
+
+    /// Events since the last call.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Ends the run: the `run_finished` event and any events not yet taken.
+    pub fn finish(mut self) -> Vec<Event> {
+        let ticks = self.tick;
+        self.events.push(Event {
+            tick: ticks,
+            t: self.scenario.time_of(ticks),
+            kind: EventKind::RunFinished { ticks },
+        });
+        self.events
+    }
+
+    fn push_event(&mut self, t: f64, kind: EventKind) {
+        self.events.push(Event {
+            tick: self.tick,
+            t,
+            kind,
+        });
+    }
+
+    /// Simulates one tick (see the module docs) and returns its record.
+    /// Stepping past the end keeps going (the horizon is the caller's).
+    /// After an error the simulation is left mid-tick: do not step it again.
+    pub fn step(&mut self) -> Result<TickRecord, RunError> {
+        let scenario = self.scenario;
+        let tick = self.tick;
+        let dt = scenario.dt_s();
+        let t = scenario.time_of(tick);
+
+        // 1. Goal and obstacles at this instant.
+        let goal = scenario.goal().map(|g| {
+            let (index, point) = g.at_tick(tick);
+            if index != self.goal_index {
+                if let Some(index) = index {
+                    self.push_event(
+                        t,
+                        EventKind::Waypoint {
+                            index,
+                            q: arr(&point.q),
+                            p: arr(&point.p),
+                        },
+                    );
+                }
+                self.goal_index = index;
+            }
+            point
+        });
+        let geometries: Vec<_> = scenario
+            .obstacles()
+            .iter()
+            .map(|o| o.geometry_at(tick, t))
+            .collect();
+        for (n, o) in scenario.obstacles().iter().enumerate() {
+            let Some(track) = &o.track else { continue };
+            while self.knots_reached[n] < track.knots.len()
+                && track.knots[self.knots_reached[n]].1 <= tick
+            {
+                let (_, _, centre) = track.knots[self.knots_reached[n]];
+                let index = self.knots_reached[n] - 1;
+                self.push_event(
+                    t,
+                    EventKind::ObstacleMoved {
+                        id: o.id.clone(),
+                        index,
+                        centre: arr(&centre),
+                    },
+                );
+                self.knots_reached[n] += 1;
+            }
+        }
+        let law_obstacles: Vec<Obstacle> = geometries.iter().map(|g| g.to_law()).collect();
+
+        // 2. Measurements.
+        let truth: Vec<(Vec3, Vec3)> = self
+            .agents
+            .iter()
+            .map(|a| (a.plant.position(), a.plant.velocity()))
+            .collect();
+        let measured: Vec<(Vec3, Vec3)> = self
+            .agents
+            .iter_mut()
+            .zip(&truth)
+            .map(|(a, &(q, p))| match &mut a.noise {
+                Some(noise) => noise.measure(q, p),
+                None => (q, p),
+            })
+            .collect();
+
+        // 3. The neighbour view.
+        let previous = self.previous.take();
+        let view: &[(Vec3, Vec3)] = match (&previous, scenario.neighbour_delay_ticks()) {
+            (Some(previous), 1) => previous,
+            _ => &measured,
+        };
+
+        // 4. UAV neighbour candidates over the view.
+        let uav_points: Vec<Vec3> = self.uavs.iter().map(|&i| view[i].0).collect();
+        let r_uav = scenario.gains_uav().r;
+        let grid = SpatialGrid::build(r_uav, &uav_points);
+
+        // 5. Clustering.
+        let mut cluster_update = None;
+        let period = scenario.ugv().map(|u| u.cluster_period_ticks);
+        if let (Some(clusterer), Some(period)) = (&mut self.clusterer, period) {
+            if tick % period == 0 {
+                let ugv_in: Vec<(String, Vec3)> = self
+                    .ugvs
+                    .iter()
+                    .map(|u| (self.agents[u.agent].id.clone(), view[u.agent].0))
+                    .collect();
+                let uav_in: Vec<(String, Vec3)> = self
+                    .uavs
+                    .iter()
+                    .map(|&i| (self.agents[i].id.clone(), view[i].0))
+                    .collect();
+                cluster_update = Some(clusterer.update(t, &ugv_in, &uav_in));
+            }
+        }
+        let cluster_update = cluster_update.map(|update| {
+            let first = !self.clustered_once;
+            self.clustered_once = true;
+            self.apply_cluster_update(&update);
+            if update.reconfigured {
+                let assignments = self
+                    .ugvs
+                    .iter()
+                    .map(|u| EventAssignment {
+                        ugv: self.agents[u.agent].id.clone(),
+                        members: u
+                            .members
+                            .iter()
+                            .map(|&m| self.agents[m].id.clone())
+                            .collect(),
+                    })
+                    .collect();
+                self.push_event(
+                    t,
+                    EventKind::ClusterReconfigured {
+                        first,
+                        e_maintain: update.e_maintain.is_finite().then_some(update.e_maintain),
+                        e_change: update.e_change,
+                        assignments,
+                    },
+                );
+            }
+            ClusterUpdateRecord {
+                reconfigured: update.reconfigured,
+                first,
+                e_maintain: update.e_maintain,
+                e_change: update.e_change,
+            }
+        });
+
+        // 6. Controllers, in id order, on this instant's inputs.
+        let orientation = scenario.orientation().map(|o| OrientationRef {
+            reference_rad: o.reference_rad,
+            agent: o.agent.clone(),
+        });
+        let law_goal = goal.map(|g| Goal { q_r: g.q, p_r: g.p });
+        let mut records: Vec<AgentRecord> = Vec::with_capacity(self.agents.len());
+        let mut clusters = Vec::with_capacity(self.ugvs.len());
+        let mut range_events = Vec::new();
+        let mut ugv_cursor = 0;
+        let mut uav_cursor = 0;
+        for i in 0..self.agents.len() {
+            let (mq, mp) = measured[i];
+            let (q, p) = truth[i];
+            let yaw_rad = self.agents[i].plant.yaw_rad();
+            let fail = |agent: &str, error| RunError::Law {
+                tick,
+                t_s: t,
+                agent: agent.to_string(),
+                error,
+            };
+            match self.agents[i].kind {
+                AgentKind::Uav => {
+                    let me = uav_cursor;
+                    uav_cursor += 1;
+                    let neighbours: Vec<Neighbour> = grid
+                        .query(&uav_points, mq, r_uav)
+                        .into_iter()
+                        .filter(|&j| j != me)
+                        .map(|j| {
+                            let a = self.uavs[j];
+                            Neighbour {
+                                id: self.agents[a].id.clone(),
+                                q: view[a].0,
+                                p: view[a].1,
+                            }
+                        })
+                        .collect();
+                    let agent = &mut self.agents[i];
+                    let input = StepInput {
+                        id: &agent.id,
+                        q: mq,
+                        p: mp,
+                        yaw_rad,
+                        neighbours: &neighbours,
+                        obstacles: &law_obstacles,
+                        goal: law_goal.as_ref(),
+                        orientation: orientation.as_ref(),
+                    };
+                    let out = agent
+                        .controller
+                        .step(&input, dt)
+                        .map_err(|e| fail(&agent.id, e))?;
+                    records.push(AgentRecord {
+                        q,
+                        p,
+                        mq,
+                        mp,
+                        terms: out.terms,
+                        u: out.u,
+                        world_velocity: out.command.world_velocity,
+                        neighbours: out.neighbours_used,
+                    });
+                }
+                AgentKind::Ugv => {
+                    let n = ugv_cursor;
+                    ugv_cursor += 1;
+                    let members = self.ugvs[n].members.clone();
+                    if members.is_empty() {
+                        // Nothing to follow: hold position.
+                        clusters.push(ClusterRecord {
+                            ugv: i,
+                            centre: None,
+                            members,
+                        });
+                        records.push(AgentRecord {
+                            q,
+                            p,
+                            mq,
+                            mp,
+                            terms: Terms::default(),
+                            u: Vec3::zeros(),
+                            world_velocity: Vec3::zeros(),
+                            neighbours: Vec::new(),
+                        });
+                        continue;
+                    }
+                    let count = members.len() as f64;
+                    let centre = members.iter().map(|&m| view[m].0).sum::<Vec3>() / count;
+                    let velocity = members.iter().map(|&m| view[m].1).sum::<Vec3>() / count;
+                    let virtual_agent = Neighbour {
+                        id: self.ugvs[n].virtual_id.clone(),
+                        q: Vec3::new(centre.x, centre.y, mq.z),
+                        p: Vec3::new(velocity.x, velocity.y, 0.0),
+                    };
+                    let spec = scenario
+                        .ugv()
+                        .ok_or_else(|| fail_setup(&self.agents[i].id))?;
+                    let mut obstacles = law_obstacles.clone();
+                    for other in &self.ugvs {
+                        if other.agent != i {
+                            obstacles.push(Obstacle::Sphere {
+                                centre: view[other.agent].0,
+                                radius: spec.peer_radius,
+                            });
+                        }
+                    }
+                    let ugv_orientation = OrientationRef {
+                        reference_rad: spec.angle_rad,
+                        agent: self.agents[i].id.clone(),
+                    };
+                    let distance = (virtual_agent.q - mq).norm();
+                    let r_ugv = scenario.gains_ugv().r;
+                    let in_range = distance < r_ugv;
+                    if in_range != self.ugvs[n].in_range {
+                        self.ugvs[n].in_range = in_range;
+                        let ugv = self.agents[i].id.clone();
+                        range_events.push(if in_range {
+                            EventKind::UgvClusterInRange {
+                                ugv,
+                                distance_m: distance,
+                            }
+                        } else {
+                            EventKind::UgvClusterOutOfRange {
+                                ugv,
+                                distance_m: distance,
+                                r_m: r_ugv,
+                            }
+                        });
+                    }
+                    let neighbours = [virtual_agent];
+                    let agent = &mut self.agents[i];
+                    let input = StepInput {
+                        id: &agent.id,
+                        q: mq,
+                        p: mp,
+                        yaw_rad,
+                        neighbours: &neighbours,
+                        obstacles: &obstacles,
+                        goal: None,
+                        orientation: Some(&ugv_orientation),
+                    };
+                    let out = agent
+                        .controller
+                        .step(&input, dt)
+                        .map_err(|e| fail(&agent.id, e))?;
+                    clusters.push(ClusterRecord {
+                        ugv: i,
+                        centre: Some(centre),
+                        members,
+                    });
+                    records.push(AgentRecord {
+                        q,
+                        p,
+                        mq,
+                        mp,
+                        terms: out.terms,
+                        u: out.u,
+                        world_velocity: out.command.world_velocity,
+                        neighbours: out.neighbours_used,
+                    });
+                }
+            }
+        }
+        for kind in range_events {
+            self.push_event(t, kind);
+        }
+
+        // 7. Plants.
+        for (agent, record) in self.agents.iter_mut().zip(&records) {
+            match &mut agent.plant {
+                Plant::Uav(m) => m.step(record.world_velocity),
+                Plant::Ugv(m) => m.step(record.world_velocity, dt),
+            }
+        }
+
+        self.previous = Some(measured);
+        self.tick += 1;
+        Ok(TickRecord {
+            tick,
+            t,
+            agents: records,
+            goal,
+            obstacles: geometries,
+            clusters,
+            cluster_update,
+        })
+    }
+
+    fn apply_cluster_update(&mut self, update: &ClusterUpdate) {
+        for u in &mut self.ugvs {
+            let id = &self.agents[u.agent].id;
+            u.members = update
+                .assignments
+                .iter()
+                .find(|a| &a.ugv == id)
+                .map(|a| {
+                    a.members
+                        .iter()
+                        .filter_map(|m| self.agents.binary_search_by(|x| x.id.as_str().cmp(m)).ok())
+                        .collect()
+                })
+                .unwrap_or_default();
+        }
+    }
+}
+
+fn fail_setup(agent: &str) -> RunError {
+    RunError::Setup {
+        agent: agent.to_string(),
+        reason: "the fleet has UGVs but the scenario has no [ugv]".into(),
+    }
+}
