@@ -20,6 +20,11 @@
 //!
 //! Text is drawn with the DejaVu Sans font embedded by the `dejavu` crate
 //! and registered once with plotters, so rendering needs no system fonts.
+//! (plotters 0.3.7's `ab_glyph` text path drops each glyph's left side
+//! bearing, so letter spacing is slightly uneven; the text stays legible.)
+//!
+//! Rendering is deterministic: the same run folder gives byte-identical
+//! PNGs.
 
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -122,7 +127,9 @@ fn ensure_fonts() -> Result<()> {
     FONTS
         .get_or_init(|| {
             plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular())
-                .map_err(|_| "the embedded DejaVu Sans regular font is not a valid TTF".to_string())?;
+                .map_err(|_| {
+                    "the embedded DejaVu Sans regular font is not a valid TTF".to_string()
+                })?;
             plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold())
                 .map_err(|_| "the embedded DejaVu Sans bold font is not a valid TTF".to_string())
         })
@@ -412,14 +419,11 @@ fn parse_goal(resolved: &Value) -> Option<Goal> {
 fn parse_orientation(resolved: &Value) -> Option<Orientation> {
     let o = lookup(resolved, &["orientation"])?;
     let agent = o.get("agent")?.as_str()?.to_string();
-    let reference_deg = o
-        .get("reference_deg")
-        .and_then(Value::as_f64)
-        .or_else(|| {
-            o.get("reference_rad")
-                .and_then(Value::as_f64)
-                .map(f64::to_degrees)
-        })?;
+    let reference_deg = o.get("reference_deg").and_then(Value::as_f64).or_else(|| {
+        o.get("reference_rad")
+            .and_then(Value::as_f64)
+            .map(f64::to_degrees)
+    })?;
     Some(Orientation {
         reference_deg,
         agent,
@@ -652,7 +656,9 @@ fn merge_moving_obstacles(file: &Path, obstacles: &mut Vec<ObstacleTrack>) -> Re
         .with_context(|| format!("reading the header of {}", file.display()))?
         .clone();
     let cols = Columns::new(&headers, file, &["t", "id", "cx", "cy", "cz"])?;
-    let mut tracks: BTreeMap<String, (Vec<(f64, P3)>, Option<f64>)> = BTreeMap::new();
+    // Per obstacle id: its recorded positions and radius.
+    type Track = (Vec<(f64, P3)>, Option<f64>);
+    let mut tracks: BTreeMap<String, Track> = BTreeMap::new();
     for (n, rec) in rdr.records().enumerate() {
         let line = n as u64 + 2;
         let rec = rec.with_context(|| format!("{} line {line}", file.display()))?;
@@ -763,7 +769,13 @@ fn regular_polygon(at: (i32, i32), n: usize, r: f64, rot: f64) -> Vec<(i32, i32)
         .collect()
 }
 
-fn draw_marker(root: &Root, at: (i32, i32), marker: Marker, size: i32, colour: RGBColor) -> Result<()> {
+fn draw_marker(
+    root: &Root,
+    at: (i32, i32),
+    marker: Marker,
+    size: i32,
+    colour: RGBColor,
+) -> Result<()> {
     let r = f64::from(size);
     let fill = colour.filled();
     let line = colour.stroke_width(2);
@@ -772,7 +784,10 @@ fn draw_marker(root: &Root, at: (i32, i32), marker: Marker, size: i32, colour: R
             .draw(&Polygon::new(regular_polygon(at, 4, r, PI / 2.0), fill))
             .map_err(draw_err),
         Marker::Square => root
-            .draw(&Polygon::new(regular_polygon(at, 4, r * 0.9, PI / 4.0), fill))
+            .draw(&Polygon::new(
+                regular_polygon(at, 4, r * 0.9, PI / 4.0),
+                fill,
+            ))
             .map_err(draw_err),
         Marker::Pentagon => root
             .draw(&Polygon::new(regular_polygon(at, 5, r, PI / 2.0), fill))
@@ -794,10 +809,16 @@ fn draw_marker(root: &Root, at: (i32, i32), marker: Marker, size: i32, colour: R
             root.draw(&Polygon::new(pts, fill)).map_err(draw_err)
         }
         Marker::Plus => {
-            root.draw(&PathElement::new(vec![(at.0 - size, at.1), (at.0 + size, at.1)], line))
-                .map_err(draw_err)?;
-            root.draw(&PathElement::new(vec![(at.0, at.1 - size), (at.0, at.1 + size)], line))
-                .map_err(draw_err)
+            root.draw(&PathElement::new(
+                vec![(at.0 - size, at.1), (at.0 + size, at.1)],
+                line,
+            ))
+            .map_err(draw_err)?;
+            root.draw(&PathElement::new(
+                vec![(at.0, at.1 - size), (at.0, at.1 + size)],
+                line,
+            ))
+            .map_err(draw_err)
         }
         Marker::Cross => {
             root.draw(&PathElement::new(
@@ -854,13 +875,19 @@ fn draw_legend(root: &Root, area: &Root, title: &str, entries: &[(String, Sample
                         .map_err(draw_err)?;
                     }
                 } else {
-                    root.draw(&PathElement::new(vec![(x, y), (x + 26, y)], c.stroke_width(2)))
-                        .map_err(draw_err)?;
+                    root.draw(&PathElement::new(
+                        vec![(x, y), (x + 26, y)],
+                        c.stroke_width(2),
+                    ))
+                    .map_err(draw_err)?;
                 }
             }
             Sample::Mark(m, c) => draw_marker(root, (x + 13, y), m, 6, c)?,
             Sample::Patch(c) => root
-                .draw(&Rectangle::new([(x + 3, y - 7), (x + 23, y + 7)], c.filled()))
+                .draw(&Rectangle::new(
+                    [(x + 3, y - 7), (x + 23, y + 7)],
+                    c.filled(),
+                ))
                 .map_err(draw_err)?,
         }
         root.draw(&Text::new(
@@ -898,9 +925,7 @@ struct Series {
 }
 
 /// Draws one time-series chart into `area`, with horizontal reference lines.
-#[allow(clippy::too_many_arguments)]
 fn series_chart(
-    root: &Root,
     area: &Root,
     title: &str,
     y_desc: &str,
@@ -939,7 +964,8 @@ fn series_chart(
         .y_desc(y_desc)
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
-        .light_line_style(RGBColor(235, 235, 235))
+        .max_light_lines(2)
+        .light_line_style(RGBColor(238, 238, 238))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()
         .map_err(draw_err)?;
@@ -961,11 +987,12 @@ fn series_chart(
                     .draw_series(DashedLineSeries::new(run, 6, 4, style))
                     .map_err(draw_err)?;
             } else {
-                chart.draw_series(LineSeries::new(run, style)).map_err(draw_err)?;
+                chart
+                    .draw_series(LineSeries::new(run, style))
+                    .map_err(draw_err)?;
             }
         }
     }
-    let _ = root;
     Ok(())
 }
 
@@ -1075,9 +1102,10 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         }
     }
     let minmax = |v: &[f64]| {
-        v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
-            (lo.min(x), hi.max(x))
-        })
+        v.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            })
     };
     let (x_lo, x_hi) = minmax(&xs);
     let (y_lo, y_hi) = minmax(&ys);
@@ -1114,6 +1142,7 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         .y_desc("y (m)")
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
+        .max_light_lines(2)
         .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(220, 220, 220))
         .draw()
@@ -1235,7 +1264,7 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         legend.push(("wall".to_string(), Sample::Line(BLACK, false)));
     }
 
-    // Cluster centres: thin dashed tracks, split where the centre jumps
+    // Cluster centres: thin tracks, split where the centre jumps
     // (a reconfiguration), with hexagon start and plus end markers.
     for (n, c) in run.clusters.iter().enumerate() {
         let colour = PALETTE[(run.agents.len() + n) % PALETTE.len()];
@@ -1254,12 +1283,14 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
             }
             prev = Some(q);
         }
+        // Thin solid strokes: a flip-flopping centre leaves many short
+        // segments, which a dash pattern would mostly leave blank.
         for seg in segments.into_iter().filter(|s| !s.is_empty()) {
             chart
-                .draw_series(DashedLineSeries::new(seg, 4, 3, colour.stroke_width(2)))
+                .draw_series(LineSeries::new(seg, colour.stroke_width(1)))
                 .map_err(draw_err)?;
         }
-        legend.push((format!("cluster of {}", c.ugv), Sample::Line(colour, true)));
+        legend.push((format!("cluster of {}", c.ugv), Sample::Line(colour, false)));
     }
 
     // Agent paths.
@@ -1273,7 +1304,11 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
                 .map_err(draw_err)?;
         }
         legend.push((
-            format!("{} ({})", a.id, if a.kind == Kind::Uav { "UAV" } else { "UGV" }),
+            format!(
+                "{} ({})",
+                a.id,
+                if a.kind == Kind::Uav { "UAV" } else { "UGV" }
+            ),
             Sample::Line(run.colour(i), false),
         ));
     }
@@ -1297,10 +1332,22 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
     }
     for c in &run.clusters {
         if let Some(&(_, q)) = c.at.first() {
-            draw_marker(&root, chart.backend_coord(&(q[0], q[1])), Marker::Hexagon, 6, BLACK)?;
+            draw_marker(
+                &root,
+                chart.backend_coord(&(q[0], q[1])),
+                Marker::Hexagon,
+                6,
+                BLACK,
+            )?;
         }
         if let Some(&(_, q)) = c.at.last() {
-            draw_marker(&root, chart.backend_coord(&(q[0], q[1])), Marker::Plus, 8, BLACK)?;
+            draw_marker(
+                &root,
+                chart.backend_coord(&(q[0], q[1])),
+                Marker::Plus,
+                8,
+                BLACK,
+            )?;
         }
     }
     if let Some(g) = &run.goal {
@@ -1311,7 +1358,10 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         }
     }
     if has[0] {
-        legend.push(("UAV start".to_string(), Sample::Mark(Marker::Diamond, BLACK)));
+        legend.push((
+            "UAV start".to_string(),
+            Sample::Mark(Marker::Diamond, BLACK),
+        ));
         legend.push(("UAV end".to_string(), Sample::Mark(Marker::Star, BLACK)));
     }
     if has[1] {
@@ -1319,7 +1369,10 @@ fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         legend.push(("UGV end".to_string(), Sample::Mark(Marker::Pentagon, BLACK)));
     }
     if !run.clusters.is_empty() {
-        legend.push(("cluster start".to_string(), Sample::Mark(Marker::Hexagon, BLACK)));
+        legend.push((
+            "cluster start".to_string(),
+            Sample::Mark(Marker::Hexagon, BLACK),
+        ));
         legend.push(("cluster end".to_string(), Sample::Mark(Marker::Plus, BLACK)));
     }
     if run.goal.is_some() {
@@ -1408,8 +1461,21 @@ fn plot_distances(run: &RunData, path: &Path) -> Result<()> {
         })
         .collect();
     let title = format!("{}: inter-agent distances", run.name);
-    series_chart(&root, &chart_area, &title, "distance (m)", t_max, &series, &references, Some(0.0))?;
-    draw_legend(&root, &legend_area, "UAV pairs", &legend_entries(&series, &references))?;
+    series_chart(
+        &chart_area,
+        &title,
+        "distance (m)",
+        t_max,
+        &series,
+        &references,
+        Some(0.0),
+    )?;
+    draw_legend(
+        &root,
+        &legend_area,
+        "UAV pairs",
+        &legend_entries(&series, &references),
+    )?;
     root.present().map_err(draw_err)?;
     Ok(())
 }
@@ -1451,7 +1517,6 @@ fn plot_goal_error(run: &RunData, path: &Path) -> Result<()> {
         points: vel,
     }];
     series_chart(
-        &root,
         &top,
         &format!("{}: centroid-to-goal error", run.name),
         "position (m)",
@@ -1460,7 +1525,7 @@ fn plot_goal_error(run: &RunData, path: &Path) -> Result<()> {
         &[],
         Some(0.0),
     )?;
-    series_chart(&root, &bottom, "", "velocity (m/s)", t_max, &vel, &[], Some(0.0))?;
+    series_chart(&bottom, "", "velocity (m/s)", t_max, &vel, &[], Some(0.0))?;
     let mut entries = legend_entries(&pos, &[]);
     entries.extend(legend_entries(&vel, &[]));
     draw_legend(&root, &legend_area, "Centroid error", &entries)?;
@@ -1473,10 +1538,7 @@ fn plot_orientation(run: &RunData, path: &Path) -> Result<()> {
         bail!("the run has no orientation reference");
     };
     let Some(oa) = run.agents.iter().position(|a| a.id == o.agent) else {
-        bail!(
-            "orientation agent `{}` is not in trajectory.csv",
-            o.agent
-        );
+        bail!("orientation agent `{}` is not in trajectory.csv", o.agent);
     };
     let root = new_root(path, SERIES_SIZE)?;
     let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
@@ -1507,7 +1569,6 @@ fn plot_orientation(run: &RunData, path: &Path) -> Result<()> {
         t_max,
     )];
     series_chart(
-        &root,
         &chart_area,
         &format!("{}: formation orientation", run.name),
         "angle about z (deg)",
@@ -1516,7 +1577,12 @@ fn plot_orientation(run: &RunData, path: &Path) -> Result<()> {
         &references,
         None,
     )?;
-    draw_legend(&root, &legend_area, "Orientation", &legend_entries(&series, &references))?;
+    draw_legend(
+        &root,
+        &legend_area,
+        "Orientation",
+        &legend_entries(&series, &references),
+    )?;
     root.present().map_err(draw_err)?;
     Ok(())
 }
@@ -1588,7 +1654,6 @@ fn plot_obstacles(run: &RunData, path: &Path) -> Result<()> {
         )))
         .collect();
     series_chart(
-        &root,
         &chart_area,
         &format!("{}: distance to obstacle surface", run.name),
         "distance (m)",
@@ -1597,7 +1662,12 @@ fn plot_obstacles(run: &RunData, path: &Path) -> Result<()> {
         &references,
         None,
     )?;
-    draw_legend(&root, &legend_area, "UAV – obstacle", &legend_entries(&series, &references))?;
+    draw_legend(
+        &root,
+        &legend_area,
+        "UAV – obstacle",
+        &legend_entries(&series, &references),
+    )?;
     root.present().map_err(draw_err)?;
     Ok(())
 }
@@ -1669,7 +1739,6 @@ fn plot_ugv_cluster(run: &RunData, path: &Path) -> Result<()> {
         t_max,
     )];
     series_chart(
-        &root,
         &top,
         &format!("{}: UGV to cluster centre (x–y plane)", run.name),
         "distance (m)",
@@ -1679,7 +1748,6 @@ fn plot_ugv_cluster(run: &RunData, path: &Path) -> Result<()> {
         Some(0.0),
     )?;
     series_chart(
-        &root,
         &bottom,
         "",
         "angle centre→UGV (deg)",

@@ -29,7 +29,9 @@ pub fn workspace_root() -> PathBuf {
 fn bin_dir() -> Result<PathBuf> {
     let exe = std::env::current_exe().context("locating the test executable")?;
     // target/<profile>/deps/<test-binary>
-    let deps = exe.parent().context("test executable has no parent folder")?;
+    let deps = exe
+        .parent()
+        .context("test executable has no parent folder")?;
     let profile = deps.parent().context("deps folder has no parent folder")?;
     Ok(profile.to_path_buf())
 }
