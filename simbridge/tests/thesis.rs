@@ -93,22 +93,8 @@ const DIVERGENCES: &[Divergence] = &[
     Divergence {
         scenario: "6.1.4.2",
         check: "obstacle_clearance_min_m",
-        why: "same cause: UAVs cross the obstacle's surface (clearance about -0.38 m)",
-    },
-    Divergence {
-        scenario: "6.1.5",
-        check: "ugv_cluster_error_final_max_m",
-        why: "with the Table 6.2 gains (c1_alpha 0.2, c3_alpha 0.09) a UGV that overshoots onto its \
-              cluster centre stays there: at zero separation n_ij = 0, so the formation term and the \
-              integral's input vanish and the frozen integral cancels the angle term (Table 6.4's \
-              UGV c1_alpha 1 holds d_ugv to 1 mm)",
-    },
-    Divergence {
-        scenario: "6.2.5.2",
-        check: "min_inter_agent_distance_min_m",
-        why: "under the thesis rule both UGVs often follow the same cluster and the peer obstacle \
-              (c1_beta 0.3, same vanishing gradient) does not keep them apart: they come within \
-              about 2 cm",
+        why: "same cause: UAVs cross the obstacle's surface (clearance about -0.38 m); no c1_beta \
+              from 0.3 to 30 and no approach geometry tried holds the flock for the run",
     },
 ];
 
@@ -412,6 +398,18 @@ fn single_ugv_cluster_is_the_whole_flock() {
     }
 }
 
+/// The scenario with its cluster rule replaced by `rule`.
+fn with_rule(file: &str, rule: &str) -> Scenario {
+    let text = std::fs::read_to_string(scenarios_dir().join(file))
+        .unwrap_or_else(|e| panic!("reading {file}: {e}"));
+    let from = ["thesis", "stable"]
+        .iter()
+        .map(|r| format!("cluster_rule = \"{r}\""))
+        .find(|f| text.contains(f.as_str()))
+        .unwrap_or_else(|| panic!("{file} states no cluster_rule"));
+    load_with(file, &from, &format!("cluster_rule = \"{rule}\""))
+}
+
 struct RuleFigures {
     reconfigurations: u64,
     mean_ugv_error_m: f64,
@@ -420,12 +418,7 @@ struct RuleFigures {
 
 /// Runs `file` under one cluster rule and sums up the clustering.
 fn rule_figures(file: &str, rule: &str) -> RuleFigures {
-    let scenario = load_with(
-        file,
-        "cluster_rule = \"thesis\"",
-        &format!("cluster_rule = \"{rule}\""),
-    );
-    let (run, m) = run(&scenario);
+    let (run, m) = run(&with_rule(file, rule));
     let errors: Vec<f64> = m
         .ugvs
         .iter()
@@ -509,4 +502,42 @@ fn stable_rule_reconfigures_less_than_the_thesis_rule_on_6_1_5() {
 #[test]
 fn stable_rule_reconfigures_less_than_the_thesis_rule_on_6_2_5_2() {
     compare_rules("6.2.5.2-real-uav-ugv-2.toml");
+}
+
+/// 6.1.5 runs with UGV c3_alpha = 0, a deliberate deviation from Table
+/// 6.2's 0.09. With the stated 0.09 the UGV's integral winds up while it
+/// follows the moving cluster and parks it on the cluster centre, where the
+/// repulsion vanishes (n_ij = 0 at zero separation), so it never gets back
+/// out to d_ugv: the documented divergence, under either rule.
+#[test]
+fn ugv_integral_parks_the_ugv_on_its_cluster_centre_on_6_1_5() {
+    let file = "6.1.5-uav-ugv.toml";
+    let (_, m) = run(&load(file));
+    for u in &m.ugvs {
+        let e = u.final_error_m.expect("a final UGV error");
+        assert!(e < 0.02, "{file} (c3_alpha 0): {} error {e:.4} m", u.ugv);
+    }
+    for rule in ["stable", "thesis"] {
+        let text = std::fs::read_to_string(scenarios_dir().join(file)).expect("6.1.5 is readable");
+        let trapped = text
+            .replace("c3_alpha = 0.0\n", "c3_alpha = 0.09\n")
+            .replace(
+                "cluster_rule = \"stable\"",
+                &format!("cluster_rule = \"{rule}\""),
+            );
+        let s = Scenario::from_toml_str(&trapped, "6.1.5 with UGV c3_alpha 0.09")
+            .expect("the variant parses");
+        assert_eq!(s.gains_ugv().c3_alpha, 0.09, "the override took");
+        let (_, m) = run(&s);
+        let parked: Vec<(String, f64)> = m
+            .ugvs
+            .iter()
+            .map(|u| (u.ugv.clone(), u.final_distance_m.expect("a final distance")))
+            .collect();
+        println!("6.1.5 ({rule}, UGV c3_alpha 0.09): final UGV-to-cluster distances {parked:?}");
+        assert!(
+            parked.iter().any(|(_, d)| *d < 0.1),
+            "{rule}: no UGV parked on its centre with c3_alpha 0.09: {parked:?}"
+        );
+    }
 }
