@@ -7,8 +7,13 @@
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
+use flockmesh_agent::config::{AgentConfig, Overrides};
+use flockmesh_agent::mesh::{self, near};
+use flockmesh_coordinator::net::ZenohArgs;
+use flockmesh_schemas::{FleetName, Keys};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
 /// Flockmesh per-robot agent.
 #[derive(Debug, Parser)]
@@ -23,6 +28,98 @@ enum Command {
     /// Replay one control step from a snapshot (TOML or JSON) and print
     /// every term, the neighbours and obstacles behind it, and the command.
     Explain(ExplainArgs),
+    /// Run the agent: join the mesh and control the robot until SIGINT or
+    /// SIGTERM (then a final Stop command is sent).
+    Run(RunArgs),
+    /// List the agents within a range of a point (a `get` on `pose/*` with
+    /// `near=x,y,z,r`).
+    Near(NearArgs),
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// The agent config file (TOML).
+    file: PathBuf,
+    #[command(flatten)]
+    overrides: Overrides,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+#[derive(Debug, Args)]
+struct NearArgs {
+    /// The point, `x,y,z` (m).
+    #[arg(long, allow_hyphen_values = true)]
+    at: String,
+    /// The range (m).
+    #[arg(long)]
+    range: f64,
+    /// The fleet.
+    #[arg(long, default_value = "default")]
+    fleet: String,
+    /// How long to wait for answers (s).
+    #[arg(long, default_value_t = 1.0)]
+    timeout_s: f64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+/// Completes on SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = ctrl_c => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = ctrl_c.await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}
+
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")
+}
+
+fn run_agent(args: &RunArgs) -> anyhow::Result<()> {
+    let config = AgentConfig::load(&args.file, &args.overrides)?;
+    let report = runtime()?.block_on(mesh::run(config, &args.zenoh, shutdown_signal()))?;
+    tracing::info!(?report, "finished");
+    Ok(())
+}
+
+fn run_near(args: &NearArgs) -> anyhow::Result<()> {
+    let at = format!("{},{}", args.at, args.range);
+    let query = near::parse_near(&at)?;
+    let fleet = FleetName::new(&args.fleet).with_context(|| format!("--fleet {:?}", args.fleet))?;
+    if !args.timeout_s.is_finite() || args.timeout_s <= 0.0 {
+        anyhow::bail!("--timeout-s = {}: must be finite and > 0", args.timeout_s);
+    }
+    let keys = Keys::new(&fleet);
+    let timeout = Duration::from_secs_f64(args.timeout_s);
+    let agents = runtime()?.block_on(near::near(&args.zenoh, &keys, &query, timeout))?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&agents)?);
+    } else {
+        print!("{}", near::render_table(&agents));
+    }
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -51,12 +148,14 @@ fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
         )
         .with_writer(std::io::stderr)
         .init();
     let result = match &cli.command {
         Command::Explain(args) => run_explain(args),
+        Command::Run(args) => run_agent(args),
+        Command::Near(args) => run_near(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,5 +4,12 @@
 //! to reassign them (thesis §3.3, Algorithm 1, with a stable variant that
 //! does not flip-flop). It is a pure state machine: positions and the time
 //! are handed in, assignments come out; no clock, no IO, a seeded RNG.
+//!
+//! [`net`] holds the Zenoh session arguments every binary shares.
+//!
+//! [`mission`] holds the pure parts of the mission-station commands of the
+//! `flockmesh-coordinator` binary (goal, obstacles, estop).
 
 pub mod clustering;
+pub mod mission;
+pub mod net;

@@ -20,10 +20,11 @@
 //! | [`Keys::estop`] | `estop` | [`Estop`](crate::Estop) |
 //! | [`Keys::telemetry`] | `telemetry/<id>` | [`Telemetry`](crate::Telemetry) |
 //! | [`Keys::sim_clock`] | `sim/clock` | [`SimClock`](crate::SimClock) |
+//! | [`Keys::alive`] | `alive/<id>` | none: every agent's liveliness token |
 //!
 //! Wildcards for subscribers: [`Keys::all_poses`], [`Keys::all_robot_states`],
 //! [`Keys::all_robot_cmds`], [`Keys::all_obstacles`],
-//! [`Keys::all_candidates`], [`Keys::all_telemetry`],
+//! [`Keys::all_candidates`], [`Keys::all_telemetry`], [`Keys::all_alive`],
 //! [`Keys::fleet_wildcard`].
 
 use crate::id::{AgentId, FleetName, IdError, ObstacleId};
@@ -83,6 +84,11 @@ pub enum Topic {
     },
     /// `sim/clock`.
     SimClock,
+    /// `alive/<id>` (liveliness token, no payload).
+    Alive {
+        /// The live agent.
+        id: AgentId,
+    },
 }
 
 impl Topic {
@@ -95,7 +101,7 @@ impl Topic {
             Topic::RobotCmd { .. } => "RobotCmd",
             Topic::Goal => "Goal",
             Topic::Obstacles | Topic::Obstacle { .. } => "Obstacles",
-            Topic::Candidate { .. } => return None,
+            Topic::Candidate { .. } | Topic::Alive { .. } => return None,
             Topic::Assignment => "Assignment",
             Topic::Estop => "Estop",
             Topic::Telemetry { .. } => "Telemetry",
@@ -259,6 +265,13 @@ impl Keys {
         self.key(format_args!("sim/clock"))
     }
 
+    /// `…/alive/<id>`: the liveliness token every agent declares while it
+    /// runs; neighbour tables and the simbridge's roster drop an id when its
+    /// token goes. No payload.
+    pub fn alive(&self, id: &AgentId) -> String {
+        self.key(format_args!("alive/{id}"))
+    }
+
     /// The key of a parsed topic (the inverse of [`parse_key`]).
     pub fn topic(&self, topic: &Topic) -> String {
         match topic {
@@ -273,6 +286,7 @@ impl Keys {
             Topic::Estop => self.estop(),
             Topic::Telemetry { id } => self.telemetry(id),
             Topic::SimClock => self.sim_clock(),
+            Topic::Alive { id } => self.alive(id),
         }
     }
 
@@ -304,6 +318,11 @@ impl Keys {
     /// `…/telemetry/*`: every agent's telemetry.
     pub fn all_telemetry(&self) -> String {
         self.key(format_args!("telemetry/*"))
+    }
+
+    /// `…/alive/*`: every agent's liveliness token.
+    pub fn all_alive(&self) -> String {
+        self.key(format_args!("alive/*"))
     }
 
     /// `…/**`: everything in the fleet (recorders, `watch` tools).
@@ -362,6 +381,7 @@ pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
         ["estop"] => Topic::Estop,
         ["telemetry", id] => Topic::Telemetry { id: agent(id)? },
         ["sim", "clock"] => Topic::SimClock,
+        ["alive", id] => Topic::Alive { id: agent(id)? },
         _ => return Err(unknown()),
     };
     Ok(ParsedKey { fleet, topic })
@@ -398,6 +418,8 @@ mod tests {
         assert_eq!(k.all_obstacles(), "flockmesh/v1/lund/obstacle/*");
         assert_eq!(k.all_candidates(), "flockmesh/v1/lund/coord/candidate/*");
         assert_eq!(k.all_telemetry(), "flockmesh/v1/lund/telemetry/*");
+        assert_eq!(k.alive(&id), "flockmesh/v1/lund/alive/uav-1");
+        assert_eq!(k.all_alive(), "flockmesh/v1/lund/alive/*");
         assert_eq!(k.fleet_wildcard(), "flockmesh/v1/lund/**");
     }
 
@@ -468,7 +490,8 @@ mod tests {
             .payload(),
             Some(crate::Obstacles::NAME)
         );
-        assert_eq!(Topic::Candidate { id }.payload(), None);
+        assert_eq!(Topic::Candidate { id: id.clone() }.payload(), None);
+        assert_eq!(Topic::Alive { id }.payload(), None);
         assert_eq!(Topic::SimClock.payload(), Some(crate::SimClock::NAME));
     }
 }

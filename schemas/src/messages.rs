@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use crate::bounded;
 use crate::id::{AgentId, ObstacleId};
 use crate::limits;
+use crate::validate::Violation;
 use crate::validate::{
     finite, max_len, non_negative, non_zero_vec3, positive, vec3, Check, Path, Unique,
     ValidationError,
@@ -315,6 +316,12 @@ pub struct SimClock {
     pub dt_s: f64,
     /// Simulated time at this tick, seconds, `>= 0`.
     pub t_s: f64,
+    /// The agents the simbridge waits for at this tick (their commands, and
+    /// each other's poses in lockstep): ids strictly ascending (sorted,
+    /// unique), at most [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS).
+    /// An agent that left (its `alive/<id>` token went) leaves the roster.
+    #[serde(deserialize_with = "bounded::roster")]
+    pub roster: Vec<AgentId>,
 }
 
 pub(crate) mod sealed {
@@ -407,7 +414,7 @@ message!(Goal, |m, path| {
         non_negative(w.t_s, &t)?;
         if let Some(prev) = previous {
             if w.t_s <= prev {
-                return Err(t.error(crate::Violation::NotIncreasing {
+                return Err(t.error(Violation::NotIncreasing {
                     previous: prev,
                     value: w.t_s,
                 }));
@@ -499,5 +506,21 @@ message!(Telemetry, |m, path| {
 
 message!(SimClock, |m, path| {
     positive(m.dt_s, &path.field("dt_s"))?;
-    non_negative(m.t_s, &path.field("t_s"))
+    non_negative(m.t_s, &path.field("t_s"))?;
+    let roster = path.field("roster");
+    max_len(m.roster.len(), limits::MAX_NEIGHBOURS, &roster)?;
+    for (i, pair) in m.roster.windows(2).enumerate() {
+        if pair[1] == pair[0] {
+            return Err(roster.index(i + 1).error(Violation::Duplicate {
+                id: pair[1].as_str().to_owned(),
+            }));
+        }
+        if pair[1] < pair[0] {
+            return Err(roster.index(i + 1).error(Violation::NotSorted {
+                previous: pair[0].as_str().to_owned(),
+                id: pair[1].as_str().to_owned(),
+            }));
+        }
+    }
+    Ok(())
 });

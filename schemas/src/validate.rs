@@ -137,6 +137,14 @@ pub enum Violation {
         /// This element's value.
         value: f64,
     },
+    /// An id list that must be strictly ascending is out of order.
+    #[error("must be sorted ascending: {id:?} comes after {previous:?}")]
+    NotSorted {
+        /// The previous element.
+        previous: String,
+        /// This element.
+        id: String,
+    },
     /// An id appears twice where ids must be unique.
     #[error("duplicate id {id:?}")]
     Duplicate {

@@ -2,12 +2,14 @@
 //!
 //! - [`scenario`]: scenario files (TOML) parsed and validated.
 //! - [`runner`]: the pure runner ([`runner::simulate`], [`runner::run_pure`]).
+//! - [`mesh`]: mesh runs (lockstep, realtime) with real agent processes.
 //! - [`output`]: the run folder writers.
 //! - [`metrics`]: DESIGN §7 metrics and the `[expect]` checks.
 //! - [`model`], [`grid`]: robot models and the spatial grid.
 //! - [`report`]: plots of a run folder.
 
 pub mod grid;
+pub mod mesh;
 pub mod metrics;
 pub mod model;
 pub mod output;

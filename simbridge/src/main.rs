@@ -1,8 +1,10 @@
 //! `flockmesh-simbridge`: run and validate scenarios.
 //!
 //! ```text
-//! flockmesh-simbridge run SCENARIO [--mode pure] [--out DIR] [--duration S]
-//!                         [--seed N] [--no-plots] [--force] [--check]
+//! flockmesh-simbridge run SCENARIO [--mode lockstep|realtime|pure] [--out DIR]
+//!                         [--duration S] [--seed N] [--no-plots] [--force] [--check]
+//!                         [--agents spawn|external] [--agent-bin PATH] [--peer]
+//!                         [--listen EP] [--ready-timeout S] [--tick-timeout S]
 //! flockmesh-simbridge validate SCENARIO...
 //! ```
 //!
@@ -18,6 +20,9 @@ use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+use std::time::Duration;
+
+use flockmesh_simbridge::mesh::{default_agent_binary, run_mesh, Agents, MeshMode, MeshOptions};
 use flockmesh_simbridge::metrics::Metrics;
 use flockmesh_simbridge::output::files;
 use flockmesh_simbridge::runner::{run_pure, RunOptions, RunSummary};
@@ -54,6 +59,20 @@ enum Command {
 enum Mode {
     /// In-process lockstep, no Zenoh.
     Pure,
+    /// One agent process per robot over Zenoh, one tick at a time
+    /// (deterministic: the same trajectory as pure).
+    Lockstep,
+    /// One agent process per robot over Zenoh, on the wall clock.
+    Realtime,
+}
+
+/// Who starts the agents of a mesh run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum AgentsArg {
+    /// Spawn one `flockmesh-agent run` per robot.
+    Spawn,
+    /// Spawn nothing; wait for the scenario's ids to appear.
+    External,
 }
 
 #[derive(Debug, clap::Args)]
@@ -61,8 +80,27 @@ struct RunArgs {
     /// The scenario file (TOML).
     scenario: PathBuf,
     /// Simulation mode.
-    #[arg(long, value_enum, default_value_t = Mode::Pure)]
+    #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     mode: Mode,
+    /// Mesh: spawn the agents, or wait for external ones.
+    #[arg(long, value_enum, default_value_t = AgentsArg::Spawn)]
+    agents: AgentsArg,
+    /// Mesh: the agent binary [default: flockmesh-agent next to this one].
+    #[arg(long, value_name = "PATH")]
+    agent_bin: Option<PathBuf>,
+    /// Mesh: peer mode for everyone (explicit loopback endpoints) instead
+    /// of a router with client agents.
+    #[arg(long)]
+    peer: bool,
+    /// Mesh: the simbridge's listen endpoint [default: tcp/127.0.0.1:<free port>].
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Option<String>,
+    /// Mesh: seconds to wait for every agent's alive token.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
+    ready_timeout: f64,
+    /// Mesh lockstep: seconds to wait for one tick's commands.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    tick_timeout: f64,
     /// Run folder [default: runs/<name>-<seed>/ under the current directory].
     #[arg(long)]
     out: Option<PathBuf>,
@@ -158,7 +196,6 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
 }
 
 fn run(args: &RunArgs) -> Result<ExitCode> {
-    let Mode::Pure = args.mode;
     let mut scenario = Scenario::load(&args.scenario)?;
     if let Some(seed) = args.seed {
         scenario = scenario.with_seed(seed);
@@ -176,8 +213,40 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         progress: true,
         duration_s: None,
     };
-    let summary = run_pure(&scenario, &options)
-        .with_context(|| format!("run of {} failed", args.scenario.display()))?;
+    let summary = match args.mode {
+        Mode::Pure => run_pure(&scenario, &options)
+            .with_context(|| format!("run of {} failed", args.scenario.display()))?,
+        Mode::Lockstep | Mode::Realtime => {
+            let agents = match args.agents {
+                AgentsArg::External => Agents::External,
+                AgentsArg::Spawn => Agents::Spawn {
+                    binary: match &args.agent_bin {
+                        Some(path) => path.clone(),
+                        None => default_agent_binary()?,
+                    },
+                },
+            };
+            let seconds = |name: &str, v: f64| -> Result<Duration> {
+                if v.is_finite() && v > 0.0 {
+                    Ok(Duration::from_secs_f64(v))
+                } else {
+                    bail!("--{name} = {v}: must be a positive number of seconds")
+                }
+            };
+            let mode = if args.mode == Mode::Lockstep {
+                MeshMode::Lockstep
+            } else {
+                MeshMode::Realtime
+            };
+            let mut mesh = MeshOptions::new(options, mode, agents);
+            mesh.peer = args.peer;
+            mesh.listen = args.listen.clone();
+            mesh.ready_timeout = seconds("ready-timeout", args.ready_timeout)?;
+            mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
+            run_mesh(&scenario, &mesh)
+                .with_context(|| format!("mesh run of {} failed", args.scenario.display()))?
+        }
+    };
 
     let plots = if args.no_plots {
         Vec::new()

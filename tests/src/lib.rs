@@ -128,3 +128,442 @@ pub fn describe(out: &Output) -> String {
 pub fn ok(status: &ExitStatus) -> bool {
     status.success()
 }
+
+// ---------------------------------------------------------------------------
+// Mesh tests: processes, run folders, Zenoh sessions, scenarios.
+// ---------------------------------------------------------------------------
+
+/// A free TCP port on 127.0.0.1 (bound, then released for the caller).
+pub fn free_port() -> Result<u16> {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("binding a free port")?;
+    Ok(listener.local_addr()?.port())
+}
+
+/// Polls `probe` every 20 ms until it returns `Some`, at most `timeout`;
+/// the error names `what` was awaited.
+pub fn wait_until<T>(
+    timeout: Duration,
+    what: &str,
+    mut probe: impl FnMut() -> Option<T>,
+) -> Result<T> {
+    let deadline = Instant::now() + timeout;
+    loop {
+        if let Some(v) = probe() {
+            return Ok(v);
+        }
+        if Instant::now() >= deadline {
+            bail!("timed out after {timeout:?} waiting for {what}");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// Every process's id and command line, from `/proc/*/cmdline` (zombies
+/// and kernel threads have an empty one and are left out).
+pub fn processes() -> Vec<(u32, Vec<String>)> {
+    let Ok(dir) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for entry in dir.flatten() {
+        let Some(pid) = entry
+            .file_name()
+            .to_str()
+            .and_then(|s| s.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let Ok(raw) = std::fs::read(entry.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<String> = raw
+            .split(|b| *b == 0)
+            .filter(|a| !a.is_empty())
+            .map(|a| String::from_utf8_lossy(a).into_owned())
+            .collect();
+        if !args.is_empty() {
+            out.push((pid, args));
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The `flockmesh-agent` processes whose command line mentions `needle`
+/// (e.g. a run folder, so only that run's agents match).
+pub fn agents_mentioning(needle: &str) -> Vec<(u32, Vec<String>)> {
+    processes()
+        .into_iter()
+        .filter(|(_, args)| {
+            args.first().is_some_and(|a| a.contains("flockmesh-agent"))
+                && args.iter().any(|a| a.contains(needle))
+        })
+        .collect()
+}
+
+/// Sends `signal` to one process by id.
+pub fn signal(pid: u32, signal: nix::sys::signal::Signal) -> Result<()> {
+    let pid = i32::try_from(pid).context("pid out of range")?;
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), signal)
+        .with_context(|| format!("sending {signal} to {pid}"))
+}
+
+/// Kills (SIGKILL, by id) every agent process whose command line mentions
+/// `needle`: the cleanup of a failed test, never a broad kill.
+pub fn kill_agents_mentioning(needle: &str) {
+    for (pid, _) in agents_mentioning(needle) {
+        let _ = signal(pid, nix::sys::signal::Signal::SIGKILL);
+    }
+}
+
+/// A child process whose stdout and stderr go to files (so a long, chatty
+/// run never blocks on a full pipe). On drop: SIGINT, a grace period,
+/// SIGKILL, and then any agent that still mentions `sweep` is killed.
+#[derive(Debug)]
+pub struct Process {
+    child: Option<Child>,
+    /// The stdout file.
+    pub stdout: PathBuf,
+    /// The stderr file.
+    pub stderr: PathBuf,
+    sweep: Option<String>,
+}
+
+impl Process {
+    /// Spawns `cmd` with output to `<log_dir>/<name>.stdout|stderr`.
+    /// `sweep`: a string (the run folder) whose agents are killed on drop.
+    pub fn spawn(
+        mut cmd: Command,
+        log_dir: &Path,
+        name: &str,
+        sweep: Option<String>,
+    ) -> Result<Self> {
+        std::fs::create_dir_all(log_dir)
+            .with_context(|| format!("creating {}", log_dir.display()))?;
+        let stdout = log_dir.join(format!("{name}.stdout"));
+        let stderr = log_dir.join(format!("{name}.stderr"));
+        let child = cmd
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(&stdout)?)
+            .stderr(std::fs::File::create(&stderr)?)
+            .spawn()
+            .with_context(|| format!("spawning {cmd:?}"))?;
+        Ok(Self {
+            child: Some(child),
+            stdout,
+            stderr,
+            sweep,
+        })
+    }
+
+    /// The process id.
+    pub fn id(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// `Some(status)` once it exited.
+    pub fn try_wait(&mut self) -> Result<Option<ExitStatus>> {
+        match self.child.as_mut() {
+            Some(c) => Ok(c.try_wait()?),
+            None => bail!("child already reaped"),
+        }
+    }
+
+    /// Waits for the exit, at most `timeout`.
+    pub fn wait(&mut self, timeout: Duration) -> Result<ExitStatus> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = self.try_wait()? {
+                return Ok(status);
+            }
+            if Instant::now() >= deadline {
+                bail!(
+                    "process {} did not exit within {timeout:?}\n{}",
+                    self.id(),
+                    self.logs()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Sends SIGINT.
+    pub fn interrupt(&self) -> Result<()> {
+        signal(self.id(), nix::sys::signal::Signal::SIGINT)
+    }
+
+    /// The captured output so far, for assertion messages.
+    pub fn logs(&self) -> String {
+        let read = |p: &Path| std::fs::read_to_string(p).unwrap_or_default();
+        let tail = |s: String| {
+            let lines: Vec<&str> = s.lines().collect();
+            let from = lines.len().saturating_sub(60);
+            lines[from..].join("\n")
+        };
+        format!(
+            "--- stdout (tail)\n{}\n--- stderr (tail)\n{}",
+            tail(read(&self.stdout)),
+            tail(read(&self.stderr))
+        )
+    }
+}
+
+impl Drop for Process {
+    fn drop(&mut self) {
+        if let Some(child) = self.child.as_mut() {
+            if matches!(child.try_wait(), Ok(None)) {
+                let _ = signal(child.id(), nix::sys::signal::Signal::SIGINT);
+                let deadline = Instant::now() + Duration::from_secs(3);
+                while matches!(child.try_wait(), Ok(None)) && Instant::now() < deadline {
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                let _ = child.kill();
+            }
+            let _ = child.wait();
+        }
+        if let Some(needle) = &self.sweep {
+            kill_agents_mentioning(needle);
+        }
+    }
+}
+
+/// `flockmesh-simbridge run SCENARIO --mode MODE --out RUN --no-plots`
+/// (plus `extra`), output to `<RUN>.logs/`; agents of the run are swept on
+/// drop.
+pub fn launch(scenario: &Path, mode: &str, run_dir: &Path, extra: &[&str]) -> Result<Process> {
+    let mut cmd = command("flockmesh-simbridge")?;
+    cmd.arg("run")
+        .arg(scenario)
+        .args(["--mode", mode, "--no-plots", "--out"])
+        .arg(run_dir)
+        .args(extra);
+    let logs = run_dir.with_extension("logs");
+    Process::spawn(cmd, &logs, "simbridge", Some(run_dir.display().to_string()))
+}
+
+/// The router endpoint of a launched run, read from its agents' command
+/// lines (`--connect ENDPOINT`, as the launcher spawns them).
+pub fn router_endpoint(run_dir: &Path, timeout: Duration) -> Result<String> {
+    let needle = run_dir.display().to_string();
+    wait_until(timeout, "an agent of the run with --connect", || {
+        agents_mentioning(&needle)
+            .into_iter()
+            .find_map(|(_, args)| {
+                args.iter()
+                    .position(|a| a == "--connect")
+                    .and_then(|i| args.get(i + 1).cloned())
+            })
+    })
+}
+
+/// One row of `trajectory.csv` (the columns the mesh tests read).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrajRow {
+    /// Tick.
+    pub tick: u64,
+    /// Simulated time, seconds.
+    pub t: f64,
+    /// Agent id.
+    pub id: String,
+    /// True position.
+    pub q: [f64; 3],
+    /// Obstacle term.
+    pub beta: [f64; 3],
+    /// Navigation term.
+    pub gamma: [f64; 3],
+    /// Neighbours used (the `;`-separated column).
+    pub neighbours: Vec<String>,
+}
+
+/// Reads `trajectory.csv`.
+pub fn read_trajectory(path: &Path) -> Result<Vec<TrajRow>> {
+    let mut reader =
+        csv::Reader::from_path(path).with_context(|| format!("opening {}", path.display()))?;
+    let headers = reader.headers()?.clone();
+    let col = |name: &str| -> Result<usize> {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .with_context(|| format!("{}: no column {name:?}", path.display()))
+    };
+    let (tick, t, id, nb) = (col("tick")?, col("t")?, col("id")?, col("neighbours")?);
+    let q = [col("x")?, col("y")?, col("z")?];
+    let beta = [col("beta_x")?, col("beta_y")?, col("beta_z")?];
+    let gamma = [col("gamma_x")?, col("gamma_y")?, col("gamma_z")?];
+    let mut rows = Vec::new();
+    for (line, record) in reader.records().enumerate() {
+        let r = record?;
+        let num = |i: usize| -> Result<f64> {
+            r.get(i)
+                .unwrap_or("")
+                .parse::<f64>()
+                .with_context(|| format!("{} row {}: column {i}", path.display(), line + 1))
+        };
+        let vec = |c: [usize; 3]| -> Result<[f64; 3]> { Ok([num(c[0])?, num(c[1])?, num(c[2])?]) };
+        rows.push(TrajRow {
+            tick: r.get(tick).unwrap_or("").parse().context("tick column")?,
+            t: num(t)?,
+            id: r.get(id).unwrap_or("").to_string(),
+            q: vec(q)?,
+            beta: vec(beta)?,
+            gamma: vec(gamma)?,
+            neighbours: r
+                .get(nb)
+                .unwrap_or("")
+                .split(';')
+                .filter(|s| !s.is_empty())
+                .map(str::to_string)
+                .collect(),
+        });
+    }
+    Ok(rows)
+}
+
+/// The largest `| |q_i - q_j| - d |` over the pairs of `ids` at the last
+/// tick of `rows`: how far the group is from a lattice of spacing `d`.
+pub fn lattice_error(rows: &[TrajRow], ids: &[&str], d: f64) -> Result<f64> {
+    let last = rows
+        .iter()
+        .map(|r| r.tick)
+        .max()
+        .context("empty trajectory")?;
+    let pos = |id: &str| -> Result<[f64; 3]> {
+        rows.iter()
+            .find(|r| r.tick == last && r.id == id)
+            .map(|r| r.q)
+            .with_context(|| format!("no row for {id} at tick {last}"))
+    };
+    let mut worst: f64 = 0.0;
+    for (i, a) in ids.iter().enumerate() {
+        for b in &ids[i + 1..] {
+            let (p, q) = (pos(a)?, pos(b)?);
+            let dist =
+                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            worst = worst.max((dist - d).abs());
+        }
+    }
+    Ok(worst)
+}
+
+/// The lines of `events.jsonl` in a run folder (empty if it is missing).
+pub fn read_events(run_dir: &Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(run_dir.join("events.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect()
+}
+
+/// Spacing of the UAV lattice in [`mesh_scenario`].
+pub const MESH_D: f64 = 0.5;
+
+/// A small UAV-only scenario for the mesh tests: `n` UAVs (`uav1`..)
+/// near a lattice of spacing [`MESH_D`] around the goal (0, 0, 1), the
+/// gains of `scenarios/demo-quick.toml` with faster navigation, measurement
+/// noise (so determinism covers the noise streams), and `extra` TOML
+/// appended (`[[faults]]`, `[[obstacles]]`).
+pub fn mesh_scenario(name: &str, n: usize, duration_s: f64, extra: &str) -> String {
+    let starts = [
+        [0.3, 0.35, 1.0],
+        [-0.3, 0.25, 1.0],
+        [0.05, -0.35, 1.0],
+        [0.45, -0.3, 1.0],
+        [-0.4, -0.3, 1.0],
+    ];
+    let mut text = format!(
+        "[scenario]\nname = \"{name}\"\ntitle = \"mesh test {name}\"\n\
+         source = \"flockmesh-tests\"\nnotes = \"generated by tests/src/lib.rs\"\n\
+         dt_s = 0.02\nduration_s = {duration_s:?}\nseed = 7\nneighbour_delay_ticks = 0\n\n\
+         [gains.uav]\nc1_alpha = 0.4\nc3_alpha = 0.09\nc1_gamma = 0.2\nk = 7.0\nh_alpha = 0.2\n\
+         a = 5.0\nb = 5.0\nepsilon = 0.1\nd = {MESH_D:?}\nh_beta = 0.9\nratio = 0.6\n\n\
+         [formation]\nkind = \"lattice\"\n\n"
+    );
+    for (i, q) in starts.iter().cycle().take(n).enumerate() {
+        let z = 1.0 + 0.1 * (i / starts.len()) as f64;
+        text.push_str(&format!(
+            "[[agents]]\nid = \"uav{}\"\nkind = \"uav\"\nq = [{:?}, {:?}, {:?}]\n\n",
+            i + 1,
+            q[0],
+            q[1],
+            z
+        ));
+    }
+    text.push_str(
+        "[goal]\nq = [0.0, 0.0, 1.0]\np = [0.0, 0.0, 0.0]\n\n\
+         [noise]\nmean = 0.0\nstd_dev = 0.001\n\n[limits.uav]\nmax_speed = 1.0\n\n\
+         [models]\nuav = \"zoh\"\n\n",
+    );
+    text.push_str(extra);
+    text
+}
+
+/// Writes `text` to `<dir>/<name>.toml` and returns the path.
+pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<PathBuf> {
+    let path = dir.join(name);
+    std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
+    Ok(path)
+}
+
+/// Opens a Zenoh session synchronously (no async runtime needed).
+pub fn open_session(args: &flockmesh_coordinator::net::ZenohArgs) -> Result<zenoh::Session> {
+    use zenoh::Wait;
+    let config = args.to_config()?;
+    zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("opening a Zenoh session: {e}"))
+}
+
+/// A router session listening on `tcp/127.0.0.1:<port>`, multicast off.
+pub fn open_router(port: u16) -> Result<zenoh::Session> {
+    open_session(&flockmesh_coordinator::net::ZenohArgs {
+        mode: Some(flockmesh_coordinator::net::SessionMode::Router),
+        listen: vec![format!("tcp/127.0.0.1:{port}")],
+        no_multicast_scouting: true,
+        ..Default::default()
+    })
+}
+
+/// A client session of the router at `endpoint`, multicast off.
+pub fn open_client(endpoint: &str) -> Result<zenoh::Session> {
+    open_session(&flockmesh_coordinator::net::ZenohArgs::client_of(endpoint))
+}
+
+/// A sample received by [`Recorder`]: when, on which key, the payload.
+pub type Recorded = (Instant, String, Vec<u8>);
+
+/// Records every sample on a key expression (a callback that only pushes
+/// into a vector: it never blocks Zenoh).
+#[derive(Debug)]
+pub struct Recorder {
+    samples: std::sync::Arc<std::sync::Mutex<Vec<Recorded>>>,
+    _sub: zenoh::pubsub::Subscriber<()>,
+}
+
+impl Recorder {
+    /// Subscribes `session` to `key_expr`.
+    pub fn new(session: &zenoh::Session, key_expr: &str) -> Result<Self> {
+        use zenoh::Wait;
+        let samples: std::sync::Arc<std::sync::Mutex<Vec<Recorded>>> = Default::default();
+        let sink = samples.clone();
+        let sub = session
+            .declare_subscriber(key_expr.to_string())
+            .callback(move |s| {
+                let item = (
+                    Instant::now(),
+                    s.key_expr().as_str().to_string(),
+                    s.payload().to_bytes().to_vec(),
+                );
+                if let Ok(mut v) = sink.lock() {
+                    v.push(item);
+                }
+            })
+            .wait()
+            .map_err(|e| anyhow::anyhow!("subscribing to {key_expr}: {e}"))?;
+        Ok(Self { samples, _sub: sub })
+    }
+
+    /// A copy of everything received so far.
+    pub fn snapshot(&self) -> Vec<Recorded> {
+        self.samples.lock().map(|v| v.clone()).unwrap_or_default()
+    }
+}

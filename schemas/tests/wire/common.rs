@@ -166,6 +166,7 @@ pub fn sim_clock() -> SimClock {
         tick: 7,
         dt_s: 0.02,
         t_s: 0.14,
+        roster: vec![id("uav-1"), id("uav-2"), id("ugv-1")],
     }
 }
 
@@ -402,12 +403,15 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
 }
 
 pub fn sim_clock_s() -> impl Strategy<Value = SimClock> {
-    (header_s(), any::<u64>(), 1e-9..10.0f64, 0.0..1e9f64).prop_map(|(header, tick, dt_s, t_s)| {
-        SimClock {
+    // A BTreeSet yields the ids sorted and unique, as the roster must be.
+    let roster = proptest::collection::btree_set(agent_id(), 0..8);
+    (header_s(), any::<u64>(), 1e-9..10.0f64, 0.0..1e9f64, roster).prop_map(
+        |(header, tick, dt_s, t_s, roster)| SimClock {
             header,
             tick,
             dt_s,
             t_s,
-        }
-    })
+            roster: roster.into_iter().collect(),
+        },
+    )
 }

@@ -26,6 +26,7 @@ fn topics(id: &AgentId, ob: &ObstacleId) -> Vec<Topic> {
         Topic::Estop,
         Topic::Telemetry { id: id.clone() },
         Topic::SimClock,
+        Topic::Alive { id: id.clone() },
     ]
 }
 
@@ -51,6 +52,7 @@ fn wildcards(keys: &Keys) -> Vec<Wildcard> {
         (keys.all_telemetry(), |t| {
             matches!(t, Topic::Telemetry { .. })
         }),
+        (keys.all_alive(), |t| matches!(t, Topic::Alive { .. })),
         (keys.fleet_wildcard(), |_| true),
     ]
 }
@@ -69,6 +71,7 @@ fn named(keys: &Keys, t: &Topic) -> String {
         Topic::Estop => keys.estop(),
         Topic::Telemetry { id } => keys.telemetry(id),
         Topic::SimClock => keys.sim_clock(),
+        Topic::Alive { id } => keys.alive(id),
         other => panic!("untested topic {other:?}"),
     }
 }

@@ -379,6 +379,13 @@ fn over_long_sequences_and_strings_are_refused_by_their_bound() {
     let mut e = common::estop();
     e.reason = "x".repeat(MAX_STRING_BYTES + 1);
     check(&e, "Estop.reason", MAX_STRING_BYTES + 1, MAX_STRING_BYTES);
+
+    let mut c = common::sim_clock();
+    // Zero-padded so the ids stay sorted: only the length is wrong.
+    c.roster = (0..=MAX_NEIGHBOURS)
+        .map(|i| common::id(&format!("a{i:05}")))
+        .collect();
+    check(&c, "SimClock.roster", MAX_NEIGHBOURS + 1, MAX_NEIGHBOURS);
 }
 
 #[test]
@@ -671,6 +678,31 @@ fn semantic_rules_are_enforced_on_both_sides() {
     let mut c = common::sim_clock();
     c.t_s = -0.02;
     both(&c, "SimClock.t_s", Violation::Negative { value: -0.02 });
+    let mut c = common::sim_clock();
+    c.roster = vec![
+        common::id("uav-1"),
+        common::id("uav-2"),
+        common::id("uav-2"),
+    ];
+    both(
+        &c,
+        "SimClock.roster[2]",
+        Violation::Duplicate { id: "uav-2".into() },
+    );
+    let mut c = common::sim_clock();
+    c.roster = vec![common::id("uav-2"), common::id("uav-1")];
+    both(
+        &c,
+        "SimClock.roster[1]",
+        Violation::NotSorted {
+            previous: "uav-2".into(),
+            id: "uav-1".into(),
+        },
+    );
+    assert_eq!(
+        c.validate().unwrap_err().to_string(),
+        "SimClock.roster[1]: must be sorted ascending: \"uav-1\" comes after \"uav-2\""
+    );
 }
 
 #[test]

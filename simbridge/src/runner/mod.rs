@@ -23,7 +23,7 @@ pub use record::{
     AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
     Run, TickRecord,
 };
-pub use sim::Simulation;
+pub use sim::{AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
 use crate::output::{OutputError, RunWriter};
@@ -62,6 +62,12 @@ pub enum RunError {
     /// Writing the run folder failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The mesh (Zenoh session, agent processes) failed.
+    #[error("mesh run: {reason}")]
+    Mesh {
+        /// What failed.
+        reason: String,
+    },
 }
 
 /// Options of [`run_pure`].
@@ -141,55 +147,105 @@ pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary,
     };
     let started = Instant::now();
     let mut sim = Simulation::new(&scenario)?;
-    let agents = sim.agent_infos();
-    let mut writer = RunWriter::create(&options.out_dir, &scenario, &agents)?;
-    let mut progress = Progress::new(options.progress, scenario.ticks());
-    let mut ticks = Vec::with_capacity(scenario.ticks() as usize);
+    let mut recorder = Recorder::create(&scenario, options, &sim, started)?;
     while !sim.is_finished() {
-        let mut rec = sim.step()?;
-        writer.write_tick(&scenario, &rec)?;
+        let rec = sim.step()?;
+        recorder.record(&scenario, rec, sim.tick())?;
+    }
+    recorder.finish(&scenario, sim)
+}
+
+/// The shell shared by every runner that writes a run folder (pure and
+/// mesh): streams tick records into the folder, then writes the events
+/// and the metrics, so a mesh run's folder is written by the same code as
+/// a pure one's.
+#[derive(Debug)]
+pub struct Recorder {
+    out_dir: PathBuf,
+    started: Instant,
+    agents: Vec<AgentInfo>,
+    writer: RunWriter,
+    progress: Progress,
+    ticks: Vec<TickRecord>,
+}
+
+impl Recorder {
+    /// Creates the run folder's files for `sim`'s fleet. `started` is the
+    /// wall-clock start reported in the summary (never written to a file).
+    pub fn create(
+        scenario: &Scenario,
+        options: &RunOptions,
+        sim: &Simulation,
+        started: Instant,
+    ) -> Result<Self, RunError> {
+        let agents = sim.agent_infos();
+        let writer = RunWriter::create(&options.out_dir, scenario, &agents)?;
+        Ok(Recorder {
+            out_dir: options.out_dir.clone(),
+            started,
+            agents,
+            writer,
+            progress: Progress::new(options.progress, scenario.ticks()),
+            ticks: Vec::with_capacity(scenario.ticks() as usize),
+        })
+    }
+
+    /// Writes one tick's record; `done` is the number of ticks simulated.
+    pub fn record(
+        &mut self,
+        scenario: &Scenario,
+        mut rec: TickRecord,
+        done: u64,
+    ) -> Result<(), RunError> {
+        self.writer.write_tick(scenario, &rec)?;
         // The metrics do not read the neighbour lists; dropping them keeps
         // a long run's memory to a few hundred bytes per agent and tick.
         for a in &mut rec.agents {
             a.neighbours = Vec::new();
         }
-        ticks.push(rec);
-        progress.tick(sim.tick(), started);
+        self.ticks.push(rec);
+        self.progress.tick(done, self.started);
+        Ok(())
     }
-    progress.finish();
-    let run = Run {
-        agents,
-        dt_s: scenario.dt_s(),
-        ticks,
-        events: sim.finish(),
-    };
-    let metrics = metrics::compute(&scenario, &run);
-    let files = writer.finish(&scenario, &run.events, &metrics)?;
-    let wall_time_s = started.elapsed().as_secs_f64();
-    let simulated_s = metrics.simulated_s;
-    let count = |kind| run.agents.iter().filter(|a| a.kind == kind).count();
-    Ok(RunSummary {
-        run_dir: options.out_dir.clone(),
-        files,
-        name: scenario.name().to_string(),
-        seed: scenario.seed(),
-        agents: run.agents.len(),
-        uavs: count(AgentKind::Uav),
-        ugvs: count(AgentKind::Ugv),
-        ticks: metrics.ticks,
-        simulated_s,
-        wall_time_s,
-        real_time_factor: if wall_time_s > 0.0 {
-            simulated_s / wall_time_s
-        } else {
-            f64::INFINITY
-        },
-        metrics,
-    })
+
+    /// Closes the run: events, metrics, the remaining files; the summary.
+    pub fn finish(mut self, scenario: &Scenario, sim: Simulation) -> Result<RunSummary, RunError> {
+        self.progress.finish();
+        let run = Run {
+            agents: self.agents,
+            dt_s: scenario.dt_s(),
+            ticks: self.ticks,
+            events: sim.finish(),
+        };
+        let metrics = metrics::compute(scenario, &run);
+        let files = self.writer.finish(scenario, &run.events, &metrics)?;
+        let wall_time_s = self.started.elapsed().as_secs_f64();
+        let simulated_s = metrics.simulated_s;
+        let count = |kind| run.agents.iter().filter(|a| a.kind == kind).count();
+        Ok(RunSummary {
+            run_dir: self.out_dir,
+            files,
+            name: scenario.name().to_string(),
+            seed: scenario.seed(),
+            agents: run.agents.len(),
+            uavs: count(AgentKind::Uav),
+            ugvs: count(AgentKind::Ugv),
+            ticks: metrics.ticks,
+            simulated_s,
+            wall_time_s,
+            real_time_factor: if wall_time_s > 0.0 {
+                simulated_s / wall_time_s
+            } else {
+                f64::INFINITY
+            },
+            metrics,
+        })
+    }
 }
 
 /// A progress bar that appears only once a run has taken
 /// [`PROGRESS_AFTER`], and never when stderr is not a terminal.
+#[derive(Debug)]
 struct Progress {
     enabled: bool,
     total: u64,

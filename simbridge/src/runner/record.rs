@@ -160,6 +160,36 @@ pub enum EventKind {
         /// Horizontal distance to the centre (m).
         distance_m: f64,
     },
+    /// A scenario `[[faults]]` entry was injected (mesh runs).
+    Fault {
+        /// `kill`, `restart`, `pause`, `resume`, `garbage`, `estop`, `clear`.
+        fault: String,
+        /// The agent it targets, if any.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        agent: Option<String>,
+        /// garbage: the flooded key (`pose`, `cmd`, `goal`).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        key: Option<String>,
+        /// garbage: samples published.
+        #[serde(skip_serializing_if = "Option::is_none")]
+        count: Option<u32>,
+    },
+    /// An agent's `alive/<id>` token went: it left the roster.
+    AgentLeft {
+        /// The agent.
+        id: String,
+    },
+    /// An agent's `alive/<id>` token came back: it re-entered the roster.
+    AgentJoined {
+        /// The agent.
+        id: String,
+    },
+    /// The lockstep wait for this tick's commands timed out; the missing
+    /// agents' commands count as zero velocity.
+    TickTimeout {
+        /// The roster ids whose command did not arrive.
+        missing: Vec<String>,
+    },
     /// The run ended.
     RunFinished {
         /// Ticks simulated.

@@ -22,7 +22,8 @@
 //! seeded from the scenario seed, so a scenario and a seed give the same
 //! records bit for bit.
 
-use flockmesh_agent::law::{Formation, Goal, Neighbour, Obstacle, OrientationRef, Terms};
+use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
+use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
 use flockmesh_agent::step::{Controller, ControllerState, Geofence, Limits, RobotKind, StepInput};
 use flockmesh_coordinator::clustering::{
     ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
@@ -38,7 +39,7 @@ use crate::model::{
     Discretisation, MeasurementNoise, NoiseSource, OmniWheelGeometry, UavModel, UavParams, UgvModel,
 };
 use crate::scenario::{
-    virtual_neighbour_id, AgentKind, ClusterRuleSpec, LimitsSpec, Scenario, UavModelKind,
+    AgentKind, ClusterRuleSpec, GoalPoint, LimitsSpec, ObstacleGeometry, Scenario, UavModelKind,
     UgvModelKind, UgvSpec, Vec3,
 };
 
@@ -91,8 +92,6 @@ struct SimAgent {
 struct UgvState {
     /// Index of the UGV in the agent list.
     agent: usize,
-    /// `cluster-<id>`.
-    virtual_id: String,
     /// Member agent indices of the current cluster.
     members: Vec<usize>,
     /// Whether the centre was within range at the last tick.
@@ -138,19 +137,69 @@ fn limits(spec: &LimitsSpec) -> Limits {
     }
 }
 
-/// The two-point template of a UGV and its virtual cluster agent: the
-/// virtual point at the origin, the UGV at `d_ugv` in direction `angle`.
-fn ugv_formation(ugv_id: &str, virtual_id: &str, spec: &UgvSpec) -> Result<Formation, RunError> {
-    let mut template = std::collections::BTreeMap::new();
-    template.insert(virtual_id.to_string(), Vec3::zeros());
-    template.insert(
-        ugv_id.to_string(),
-        Vec3::new(spec.angle_rad.cos(), spec.angle_rad.sin(), 0.0) * spec.d_ugv,
-    );
-    Formation::shape(template).map_err(|error| RunError::Setup {
-        agent: ugv_id.to_string(),
-        reason: error.to_string(),
-    })
+/// The coupling parameters of the scenario's `[ugv]`.
+fn coupling_of(spec: &UgvSpec) -> UgvCoupling {
+    UgvCoupling {
+        d_ugv: spec.d_ugv,
+        angle_rad: spec.angle_rad,
+        peer_radius: spec.peer_radius,
+    }
+}
+
+/// One tick's inputs, measured and planned by [`Simulation::begin_tick`]:
+/// what every agent's control step reads, and what the record keeps.
+#[derive(Clone, Debug)]
+pub struct TickPlan {
+    /// Tick index.
+    pub tick: u64,
+    /// Its time (s).
+    pub t: f64,
+    /// True `(q, p)` per agent, id order.
+    pub truth: Vec<(Vec3, Vec3)>,
+    /// Measured `(q, p)` per agent (noise applied), id order.
+    pub measured: Vec<(Vec3, Vec3)>,
+    /// True yaw per agent (rad); yaw is not noised.
+    pub yaw_rad: Vec<f64>,
+    /// The goal in force.
+    pub goal: Option<GoalPoint>,
+    /// Every obstacle's geometry, scenario order.
+    pub obstacles: Vec<ObstacleGeometry>,
+    /// The same as the law takes them.
+    pub law_obstacles: Vec<Obstacle>,
+    /// One per UGV, id order: its cluster (members, centre of the view).
+    pub clusters: Vec<ClusterRecord>,
+    /// Set when the clusterer ran at this tick.
+    pub cluster_update: Option<ClusterUpdateRecord>,
+    /// The neighbour view (measured states `neighbour_delay_ticks` old).
+    view: Vec<(Vec3, Vec3)>,
+    /// Per UGV: its coupling inputs (`None`: empty cluster, hold).
+    ugv_inputs: Vec<Option<UgvStepInputs>>,
+}
+
+/// What one agent's control step produced at one tick, whoever ran it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AgentOutput {
+    /// Every control term.
+    pub terms: Terms,
+    /// The command after limits.
+    pub u: Vec3,
+    /// The world-frame velocity setpoint the plant takes (m/s).
+    pub world_velocity: Vec3,
+    /// Ids of the neighbours the law used.
+    pub neighbours: Vec<String>,
+}
+
+impl AgentOutput {
+    /// No command: zero terms, zero velocity (an empty UGV cluster, or a
+    /// mesh agent whose command did not arrive).
+    pub fn hold() -> Self {
+        AgentOutput {
+            terms: Terms::default(),
+            u: Vec3::zeros(),
+            world_velocity: Vec3::zeros(),
+            neighbours: Vec::new(),
+        }
+    }
 }
 
 impl<'s> Simulation<'s> {
@@ -211,16 +260,16 @@ impl<'s> Simulation<'s> {
                         }
                     }
                     .map_err(|e| setup(e.to_string()))?;
-                    let virtual_id = virtual_neighbour_id(&spec.id);
+                    let formation = coupling::ugv_formation(&spec.id, &coupling_of(ugv_spec))
+                        .map_err(|e| setup(e.to_string()))?;
                     let controller = Controller::new(
                         RobotKind::Ugv,
                         scenario.gains_ugv().clone(),
-                        ugv_formation(&spec.id, &virtual_id, ugv_spec)?,
+                        formation,
                         limits(scenario.limits(AgentKind::Ugv)),
                     );
                     ugvs.push(UgvState {
                         agent: index,
-                        virtual_id,
                         members: Vec::new(),
                         in_range: true,
                     });
@@ -325,13 +374,24 @@ impl<'s> Simulation<'s> {
         });
     }
 
-    /// Simulates one tick (see the module docs) and returns its record.
+    /// Simulates one tick (see the module docs) with the local controllers
+    /// and returns its record: [`Simulation::begin_tick`],
+    /// [`Simulation::local_outputs`], [`Simulation::end_tick`].
     /// Stepping past the end keeps going (the horizon is the caller's).
     /// After an error the simulation is left mid-tick: do not step it again.
     pub fn step(&mut self) -> Result<TickRecord, RunError> {
+        let plan = self.begin_tick()?;
+        let outputs = self.local_outputs(&plan)?;
+        Ok(self.end_tick(plan, outputs))
+    }
+
+    /// Steps 1–5 of a tick (module docs): events, measurements, the
+    /// neighbour view, clustering and the UGV coupling inputs. Whoever
+    /// computes the commands (the local controllers, or the mesh agents)
+    /// reads the returned plan; [`Simulation::end_tick`] closes the tick.
+    pub fn begin_tick(&mut self) -> Result<TickPlan, RunError> {
         let scenario = self.scenario;
         let tick = self.tick;
-        let dt = scenario.dt_s();
         let t = scenario.time_of(tick);
 
         // 1. Goal and obstacles at this instant.
@@ -383,6 +443,7 @@ impl<'s> Simulation<'s> {
             .iter()
             .map(|a| (a.plant.position(), a.plant.velocity()))
             .collect();
+        let yaw_rad: Vec<f64> = self.agents.iter().map(|a| a.plant.yaw_rad()).collect();
         let measured: Vec<(Vec3, Vec3)> = self
             .agents
             .iter_mut()
@@ -394,18 +455,14 @@ impl<'s> Simulation<'s> {
             .collect();
 
         // 3. The neighbour view.
-        let previous = self.previous.take();
-        let view: &[(Vec3, Vec3)] = match (&previous, scenario.neighbour_delay_ticks()) {
+        let view: Vec<(Vec3, Vec3)> = match (self.previous.take(), scenario.neighbour_delay_ticks())
+        {
             (Some(previous), 1) => previous,
-            _ => &measured,
+            _ => measured.clone(),
         };
 
-        // 4. UAV neighbour candidates over the view.
-        let uav_points: Vec<Vec3> = self.uavs.iter().map(|&i| view[i].0).collect();
-        let r_uav = scenario.gains_uav().r;
-        let grid = SpatialGrid::build(r_uav, &uav_points);
-
-        // 5. Clustering.
+        // 5. Clustering (4., the UAV candidates, is the local controllers'
+        // business: see `local_outputs`).
         let mut cluster_update = None;
         let period = scenario.ugv().map(|u| u.cluster_period_ticks);
         if let (Some(clusterer), Some(period)) = (&mut self.clusterer, period) {
@@ -458,21 +515,105 @@ impl<'s> Simulation<'s> {
             }
         });
 
+        // The UGV coupling: what each UGV's step takes from its cluster.
+        let mut clusters = Vec::with_capacity(self.ugvs.len());
+        let mut ugv_inputs = Vec::with_capacity(self.ugvs.len());
+        let mut range_events = Vec::new();
+        if !self.ugvs.is_empty() {
+            let spec = scenario
+                .ugv()
+                .ok_or_else(|| fail_setup(&self.agents[self.ugvs[0].agent].id))?;
+            let coupling = coupling_of(spec);
+            let r_ugv = scenario.gains_ugv().r;
+            for n in 0..self.ugvs.len() {
+                let i = self.ugvs[n].agent;
+                let members = self.ugvs[n].members.clone();
+                let member_states: Vec<(Vec3, Vec3)> = members.iter().map(|&m| view[m]).collect();
+                let others: Vec<Vec3> = self
+                    .ugvs
+                    .iter()
+                    .filter(|o| o.agent != i)
+                    .map(|o| view[o.agent].0)
+                    .collect();
+                let inputs = coupling::ugv_step_inputs(
+                    &self.agents[i].id,
+                    measured[i].0,
+                    &member_states,
+                    &others,
+                    &coupling,
+                );
+                if let Some(inputs) = &inputs {
+                    let in_range = inputs.distance_m < r_ugv;
+                    if in_range != self.ugvs[n].in_range {
+                        self.ugvs[n].in_range = in_range;
+                        let ugv = self.agents[i].id.clone();
+                        range_events.push(if in_range {
+                            EventKind::UgvClusterInRange {
+                                ugv,
+                                distance_m: inputs.distance_m,
+                            }
+                        } else {
+                            EventKind::UgvClusterOutOfRange {
+                                ugv,
+                                distance_m: inputs.distance_m,
+                                r_m: r_ugv,
+                            }
+                        });
+                    }
+                }
+                clusters.push(ClusterRecord {
+                    ugv: i,
+                    centre: inputs.as_ref().map(|x| x.centre),
+                    members,
+                });
+                ugv_inputs.push(inputs);
+            }
+        }
+        for kind in range_events {
+            self.push_event(t, kind);
+        }
+
+        Ok(TickPlan {
+            tick,
+            t,
+            truth,
+            measured,
+            yaw_rad,
+            goal,
+            obstacles: geometries,
+            law_obstacles,
+            clusters,
+            cluster_update,
+            view,
+            ugv_inputs,
+        })
+    }
+
+    /// Steps 4 and 6 of a tick: every local controller, in id order, on the
+    /// plan's inputs.
+    pub fn local_outputs(&mut self, plan: &TickPlan) -> Result<Vec<AgentOutput>, RunError> {
+        let scenario = self.scenario;
+        let dt = scenario.dt_s();
+        let (tick, t) = (plan.tick, plan.t);
+        let view = &plan.view;
+
+        // 4. UAV neighbour candidates over the view.
+        let uav_points: Vec<Vec3> = self.uavs.iter().map(|&i| view[i].0).collect();
+        let r_uav = scenario.gains_uav().r;
+        let grid = SpatialGrid::build(r_uav, &uav_points);
+
         // 6. Controllers, in id order, on this instant's inputs.
         let orientation = scenario.orientation().map(|o| OrientationRef {
             reference_rad: o.reference_rad,
             agent: o.agent.clone(),
         });
-        let law_goal = goal.map(|g| Goal { q_r: g.q, p_r: g.p });
-        let mut records: Vec<AgentRecord> = Vec::with_capacity(self.agents.len());
-        let mut clusters = Vec::with_capacity(self.ugvs.len());
-        let mut range_events = Vec::new();
+        let law_goal = plan.goal.map(|g| Goal { q_r: g.q, p_r: g.p });
+        let mut outputs: Vec<AgentOutput> = Vec::with_capacity(self.agents.len());
         let mut ugv_cursor = 0;
         let mut uav_cursor = 0;
         for i in 0..self.agents.len() {
-            let (mq, mp) = measured[i];
-            let (q, p) = truth[i];
-            let yaw_rad = self.agents[i].plant.yaw_rad();
+            let (mq, mp) = plan.measured[i];
+            let yaw_rad = plan.yaw_rad[i];
             let fail = |agent: &str, error| RunError::Law {
                 tick,
                 t_s: t,
@@ -503,7 +644,7 @@ impl<'s> Simulation<'s> {
                         p: mp,
                         yaw_rad,
                         neighbours: &neighbours,
-                        obstacles: &law_obstacles,
+                        obstacles: &plan.law_obstacles,
                         goal: law_goal.as_ref(),
                         orientation: orientation.as_ref(),
                     };
@@ -511,11 +652,7 @@ impl<'s> Simulation<'s> {
                         .controller
                         .step(&input, dt)
                         .map_err(|e| fail(&agent.id, e))?;
-                    records.push(AgentRecord {
-                        q,
-                        p,
-                        mq,
-                        mp,
+                    outputs.push(AgentOutput {
                         terms: out.terms,
                         u: out.u,
                         world_velocity: out.command.world_velocity,
@@ -525,95 +662,29 @@ impl<'s> Simulation<'s> {
                 AgentKind::Ugv => {
                     let n = ugv_cursor;
                     ugv_cursor += 1;
-                    let members = self.ugvs[n].members.clone();
-                    if members.is_empty() {
+                    let Some(coupled) = &plan.ugv_inputs[n] else {
                         // Nothing to follow: hold position.
-                        clusters.push(ClusterRecord {
-                            ugv: i,
-                            centre: None,
-                            members,
-                        });
-                        records.push(AgentRecord {
-                            q,
-                            p,
-                            mq,
-                            mp,
-                            terms: Terms::default(),
-                            u: Vec3::zeros(),
-                            world_velocity: Vec3::zeros(),
-                            neighbours: Vec::new(),
-                        });
+                        outputs.push(AgentOutput::hold());
                         continue;
-                    }
-                    let count = members.len() as f64;
-                    let centre = members.iter().map(|&m| view[m].0).sum::<Vec3>() / count;
-                    let velocity = members.iter().map(|&m| view[m].1).sum::<Vec3>() / count;
-                    let virtual_agent = Neighbour {
-                        id: self.ugvs[n].virtual_id.clone(),
-                        q: Vec3::new(centre.x, centre.y, mq.z),
-                        p: Vec3::new(velocity.x, velocity.y, 0.0),
                     };
-                    let spec = scenario
-                        .ugv()
-                        .ok_or_else(|| fail_setup(&self.agents[i].id))?;
-                    let mut obstacles = law_obstacles.clone();
-                    for other in &self.ugvs {
-                        if other.agent != i {
-                            obstacles.push(Obstacle::Sphere {
-                                centre: view[other.agent].0,
-                                radius: spec.peer_radius,
-                            });
-                        }
-                    }
-                    let ugv_orientation = OrientationRef {
-                        reference_rad: spec.angle_rad,
-                        agent: self.agents[i].id.clone(),
-                    };
-                    let distance = (virtual_agent.q - mq).norm();
-                    let r_ugv = scenario.gains_ugv().r;
-                    let in_range = distance < r_ugv;
-                    if in_range != self.ugvs[n].in_range {
-                        self.ugvs[n].in_range = in_range;
-                        let ugv = self.agents[i].id.clone();
-                        range_events.push(if in_range {
-                            EventKind::UgvClusterInRange {
-                                ugv,
-                                distance_m: distance,
-                            }
-                        } else {
-                            EventKind::UgvClusterOutOfRange {
-                                ugv,
-                                distance_m: distance,
-                                r_m: r_ugv,
-                            }
-                        });
-                    }
-                    let neighbours = [virtual_agent];
+                    let mut obstacles = plan.law_obstacles.clone();
+                    obstacles.extend(coupled.obstacles.iter().cloned());
                     let agent = &mut self.agents[i];
                     let input = StepInput {
                         id: &agent.id,
                         q: mq,
                         p: mp,
                         yaw_rad,
-                        neighbours: &neighbours,
+                        neighbours: &coupled.neighbours,
                         obstacles: &obstacles,
                         goal: None,
-                        orientation: Some(&ugv_orientation),
+                        orientation: Some(&coupled.orientation),
                     };
                     let out = agent
                         .controller
                         .step(&input, dt)
                         .map_err(|e| fail(&agent.id, e))?;
-                    clusters.push(ClusterRecord {
-                        ugv: i,
-                        centre: Some(centre),
-                        members,
-                    });
-                    records.push(AgentRecord {
-                        q,
-                        p,
-                        mq,
-                        mp,
+                    outputs.push(AgentOutput {
                         terms: out.terms,
                         u: out.u,
                         world_velocity: out.command.world_velocity,
@@ -622,29 +693,53 @@ impl<'s> Simulation<'s> {
                 }
             }
         }
-        for kind in range_events {
-            self.push_event(t, kind);
-        }
+        Ok(outputs)
+    }
 
-        // 7. Plants.
-        for (agent, record) in self.agents.iter_mut().zip(&records) {
+    /// Step 7 of a tick: every plant advances by `dt` with its output's
+    /// world velocity (`outputs` in id order, one per agent; a missing one
+    /// counts as [`AgentOutput::hold`]); returns the tick's record.
+    pub fn end_tick(&mut self, plan: TickPlan, outputs: Vec<AgentOutput>) -> TickRecord {
+        let dt = self.scenario.dt_s();
+        let mut outputs = outputs.into_iter();
+        let mut records = Vec::with_capacity(self.agents.len());
+        for (i, agent) in self.agents.iter_mut().enumerate() {
+            let out = outputs.next().unwrap_or_else(AgentOutput::hold);
             match &mut agent.plant {
-                Plant::Uav(m) => m.step(record.world_velocity),
-                Plant::Ugv(m) => m.step(record.world_velocity, dt),
+                Plant::Uav(m) => m.step(out.world_velocity),
+                Plant::Ugv(m) => m.step(out.world_velocity, dt),
             }
+            let (q, p) = plan.truth[i];
+            let (mq, mp) = plan.measured[i];
+            records.push(AgentRecord {
+                q,
+                p,
+                mq,
+                mp,
+                terms: out.terms,
+                u: out.u,
+                world_velocity: out.world_velocity,
+                neighbours: out.neighbours,
+            });
         }
-
-        self.previous = Some(measured);
+        self.previous = Some(plan.measured);
         self.tick += 1;
-        Ok(TickRecord {
-            tick,
-            t,
+        TickRecord {
+            tick: plan.tick,
+            t: plan.t,
             agents: records,
-            goal,
-            obstacles: geometries,
-            clusters,
-            cluster_update,
-        })
+            goal: plan.goal,
+            obstacles: plan.obstacles,
+            clusters: plan.clusters,
+            cluster_update: plan.cluster_update,
+        }
+    }
+
+    /// Pushes an event of the current tick (faults, roster changes: the
+    /// mesh runner's events) into the run's event list.
+    pub fn push_external_event(&mut self, kind: EventKind) {
+        let t = self.scenario.time_of(self.tick);
+        self.push_event(t, kind);
     }
 
     fn apply_cluster_update(&mut self, update: &ClusterUpdate) {

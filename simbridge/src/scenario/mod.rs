@@ -47,7 +47,7 @@ pub const MAX_AGENTS: usize = 100_000;
 pub const MAX_UGV_ID_LEN: usize = 64 - VIRTUAL_PREFIX.len();
 
 /// Prefix of the id of a UGV's virtual cluster neighbour.
-pub const VIRTUAL_PREFIX: &str = "cluster-";
+pub const VIRTUAL_PREFIX: &str = flockmesh_agent::coupling::VIRTUAL_PREFIX;
 
 /// Default control period (s): the thesis's 50 Hz loop.
 pub const DEFAULT_DT_S: f64 = 0.02;
@@ -460,6 +460,70 @@ pub struct Scenario {
     limits_ugv: LimitsSpec,
     models: ModelsSpec,
     expect: ExpectSpec,
+    faults: Vec<FaultSpec>,
+}
+
+/// What a `[[faults]]` entry does (mesh runs only).
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(tag = "fault", rename_all = "lowercase")]
+pub enum FaultAction {
+    /// SIGKILL the agent's process.
+    Kill {
+        /// The agent.
+        agent: String,
+    },
+    /// Respawn the agent with the same config file.
+    Restart {
+        /// The agent.
+        agent: String,
+    },
+    /// SIGSTOP the agent's process.
+    Pause {
+        /// The agent.
+        agent: String,
+    },
+    /// SIGCONT the agent's process.
+    Resume {
+        /// The agent.
+        agent: String,
+    },
+    /// Publish `count` random-byte samples on a key.
+    Garbage {
+        /// The agent whose key (`pose`, `cmd`); `None` for `goal`.
+        agent: Option<String>,
+        /// `pose`, `cmd` or `goal`.
+        key: FaultKey,
+        /// How many samples.
+        count: u32,
+    },
+    /// Publish an engaged emergency stop.
+    Estop,
+    /// Publish a released emergency stop.
+    Clear,
+}
+
+/// The key a garbage fault floods.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FaultKey {
+    /// `pose/<agent>`.
+    Pose,
+    /// `robot/<agent>/cmd`.
+    Cmd,
+    /// `goal`.
+    Goal,
+}
+
+/// One validated `[[faults]]` entry.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FaultSpec {
+    /// When (s), as written.
+    pub t_s: f64,
+    /// The tick it fires at (first tick at or after `t_s`).
+    pub tick: u64,
+    /// What it does.
+    #[serde(flatten)]
+    pub action: FaultAction,
 }
 
 impl Scenario {
@@ -600,6 +664,12 @@ impl Scenario {
     pub fn models(&self) -> &ModelsSpec {
         &self.models
     }
+    /// `[[faults]]`, in file order (mesh runs inject them; pure runs
+    /// ignore them).
+    pub fn faults(&self) -> &[FaultSpec] {
+        &self.faults
+    }
+
     /// `[expect]`.
     pub fn expect(&self) -> &ExpectSpec {
         &self.expect

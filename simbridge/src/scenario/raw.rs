@@ -46,6 +46,57 @@ pub struct RawScenario {
     /// `[expect]`: the outcome the scenario claims.
     #[serde(default)]
     pub expect: RawExpect,
+    /// `[[faults]]`: faults injected in mesh runs (ignored by pure runs).
+    #[serde(default)]
+    pub faults: Vec<RawFault>,
+}
+
+/// One `[[faults]]` entry.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFault {
+    /// When (s).
+    pub t_s: f64,
+    /// What.
+    pub kind: RawFaultKind,
+    /// Which agent (kill, restart, pause, resume, garbage on its keys).
+    pub agent: Option<String>,
+    /// garbage: `pose`, `cmd` or `goal`.
+    pub key: Option<RawFaultKey>,
+    /// garbage: how many samples.
+    pub count: Option<i64>,
+}
+
+/// `faults[].kind`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawFaultKind {
+    /// SIGKILL the agent process.
+    Kill,
+    /// Respawn the agent with the same config.
+    Restart,
+    /// SIGSTOP.
+    Pause,
+    /// SIGCONT.
+    Resume,
+    /// Random-byte samples on a key.
+    Garbage,
+    /// Publish an engaged Estop.
+    Estop,
+    /// Publish a released Estop.
+    Clear,
+}
+
+/// `faults[].key`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawFaultKey {
+    /// `pose/<agent>`.
+    Pose,
+    /// `robot/<agent>/cmd`.
+    Cmd,
+    /// `goal`.
+    Goal,
 }
 
 /// `[scenario]`.

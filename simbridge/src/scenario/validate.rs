@@ -10,16 +10,16 @@ use flockmesh_agent::law::{Formation, GainsConfig};
 use flockmesh_coordinator::clustering::StableParams;
 
 use super::raw::{
-    RawAgent, RawClusterRule, RawExpect, RawFormation, RawFormationKind, RawGoal, RawKind,
-    RawLimits, RawModels, RawObstacle, RawObstacleKind, RawOrientation, RawScenario, RawShapeName,
-    RawUavModel, RawUgv, RawUgvModel,
+    RawAgent, RawClusterRule, RawExpect, RawFault, RawFaultKey, RawFaultKind, RawFormation,
+    RawFormationKind, RawGoal, RawKind, RawLimits, RawModels, RawObstacle, RawObstacleKind,
+    RawOrientation, RawScenario, RawShapeName, RawUavModel, RawUgv, RawUgvModel,
 };
 use super::{
-    is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FormationSpec,
-    GoalPoint, GoalSpec, GoalWaypoint, LimitsSpec, Meta, ModelsSpec, NoiseSpec, ObstacleGeometry,
-    ObstacleSpec, ObstacleTrack, OrientationSpec, Scenario, ScenarioError, ShapeName, UavModelKind,
-    UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S, DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS,
-    MAX_TICKS, MAX_UGV_ID_LEN,
+    is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FaultAction,
+    FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, LimitsSpec, Meta,
+    ModelsSpec, NoiseSpec, ObstacleGeometry, ObstacleSpec, ObstacleTrack, OrientationSpec,
+    Scenario, ScenarioError, ShapeName, UavModelKind, UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S,
+    DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_TICKS, MAX_UGV_ID_LEN,
 };
 use crate::model::{Discretisation, UavParams};
 
@@ -38,6 +38,8 @@ const MAX_RESTARTS: i64 = 1_000;
 /// Default `[noise]` values when the table is present but a key is not
 /// (thesis Table 6.1).
 const DEFAULT_NOISE_STD_DEV: f64 = 0.001;
+/// Most samples one garbage fault may publish.
+const MAX_GARBAGE_COUNT: i64 = 1_000_000;
 
 struct Ctx<'a> {
     file: &'a str,
@@ -298,6 +300,7 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
 
     let mut agents = agents_in_file;
     agents.sort_by(|a, b| a.id.cmp(&b.id));
+    let faults = faults(&ctx, &raw.faults, dt_s, ticks, &agents)?;
 
     Ok(Scenario {
         origin: file.to_string(),
@@ -325,7 +328,117 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         limits_ugv,
         models,
         expect,
+        faults,
     })
+}
+
+/// `[[faults]]`: times within the run, agents of the fleet, the fields
+/// each kind needs and no others.
+fn faults(
+    ctx: &Ctx,
+    raw: &[RawFault],
+    dt_s: f64,
+    ticks: u64,
+    agents: &[AgentSpec],
+) -> Result<Vec<FaultSpec>, ScenarioError> {
+    let mut out = Vec::with_capacity(raw.len());
+    for (index, f) in raw.iter().enumerate() {
+        let field = |name: &str| format!("faults[{index}].{name}");
+        let t_s = ctx.non_negative(&field("t_s"), f.t_s)?;
+        let tick = tick_at_or_after(t_s, dt_s);
+        if tick >= ticks {
+            return Err(ctx.invalid(
+                field("t_s"),
+                num(t_s),
+                format!("at or after the end of the run ({} s)", ticks as f64 * dt_s),
+            ));
+        }
+        let agent = match &f.agent {
+            Some(id) => {
+                ctx.id(&field("agent"), id)?;
+                if !agents.iter().any(|a| &a.id == id) {
+                    return Err(ctx.invalid(
+                        field("agent"),
+                        quoted(id),
+                        "not an agent of the fleet",
+                    ));
+                }
+                Some(id.clone())
+            }
+            None => None,
+        };
+        let needs_agent = |agent: Option<String>| {
+            agent.ok_or_else(|| ctx.structure(field("agent"), "this fault kind needs an agent"))
+        };
+        let refuse = |name: &str, present: bool| {
+            if present {
+                Err(ctx.structure(field(name), "not used by this fault kind"))
+            } else {
+                Ok(())
+            }
+        };
+        if f.kind != RawFaultKind::Garbage {
+            refuse("key", f.key.is_some())?;
+            refuse("count", f.count.is_some())?;
+        }
+        let action = match f.kind {
+            RawFaultKind::Kill => FaultAction::Kill {
+                agent: needs_agent(agent)?,
+            },
+            RawFaultKind::Restart => FaultAction::Restart {
+                agent: needs_agent(agent)?,
+            },
+            RawFaultKind::Pause => FaultAction::Pause {
+                agent: needs_agent(agent)?,
+            },
+            RawFaultKind::Resume => FaultAction::Resume {
+                agent: needs_agent(agent)?,
+            },
+            RawFaultKind::Estop => {
+                refuse("agent", agent.is_some())?;
+                FaultAction::Estop
+            }
+            RawFaultKind::Clear => {
+                refuse("agent", agent.is_some())?;
+                FaultAction::Clear
+            }
+            RawFaultKind::Garbage => {
+                let key = match f.key {
+                    Some(RawFaultKey::Pose) => FaultKey::Pose,
+                    Some(RawFaultKey::Cmd) => FaultKey::Cmd,
+                    Some(RawFaultKey::Goal) => FaultKey::Goal,
+                    None => {
+                        return Err(ctx.structure(
+                            field("key"),
+                            "a garbage fault needs key = \"pose\", \"cmd\" or \"goal\"",
+                        ))
+                    }
+                };
+                let agent = match key {
+                    FaultKey::Goal => {
+                        refuse("agent", agent.is_some())?;
+                        None
+                    }
+                    FaultKey::Pose | FaultKey::Cmd => Some(needs_agent(agent)?),
+                };
+                let count = f.count.unwrap_or(1);
+                if !(1..=MAX_GARBAGE_COUNT).contains(&count) {
+                    return Err(ctx.invalid(
+                        field("count"),
+                        count.to_string(),
+                        format!("must be between 1 and {MAX_GARBAGE_COUNT}"),
+                    ));
+                }
+                FaultAction::Garbage {
+                    agent,
+                    key,
+                    count: count as u32,
+                }
+            }
+        };
+        out.push(FaultSpec { t_s, tick, action });
+    }
+    Ok(out)
 }
 
 /// The agents in file order, checked.

@@ -1,0 +1,488 @@
+//! The agent configuration file (`flockmesh-agent run FILE`).
+//!
+//! Two stages, so a running agent can never hold an unusable value: the raw
+//! TOML form ([`RawAgentConfig`], every field as written, unknown fields
+//! refused) and the validated [`AgentConfig`] (ids checked, gains resolved,
+//! the formation built, durations converted, cross-field rules applied).
+//! Command-line flags ([`Overrides`]) are applied to the raw form before
+//! validation, so a flag is checked exactly like the file value it replaces.
+//! Every error names the field and the value.
+//!
+//! ```toml
+//! id = "uav1"                # AgentId
+//! kind = "uav"               # uav | ugv
+//! fleet = "default"          # FleetName
+//! rate_hz = 50.0             # realtime control rate
+//! driver = "sim"             # sim | external
+//! timing = "realtime"        # realtime | lockstep (lockstep needs driver sim)
+//! neighbour_delay_ticks = 0  # lockstep: neighbour poses stamped t - delay (0 or 1)
+//! lockstep_timeout_s = 5.0   # lockstep: max wait for the roster's poses of a tick
+//! staleness_s = 0.5          # neighbour entries older than this are dropped
+//! hold_after_s = 0.5         # no own state this long -> Hold
+//! stop_after_s = 2.0         # ... this long -> Stop
+//! [gains]                    # GainsConfig (thesis names)
+//! [formation]                # kind = "lattice" | "shape", [formation.points] id = [x, y, z]
+//! [limits]                   # max_speed, max_accel, geofence = { min = [..], max = [..] }
+//! [ugv]                      # UGV only: d_ugv, angle_deg, peer_radius
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use flockmesh_schemas::{AgentId, FleetName, IdError};
+use serde::{Deserialize, Serialize};
+
+use crate::coupling::UgvCoupling;
+use crate::law::{Formation, Gains, GainsConfig, LawError, ParamError, Vec3};
+use crate::step::{Geofence, Limits, RobotKind};
+
+/// Which robot link the agent drives. Both speak `robot/<id>/state` and
+/// `robot/<id>/cmd`; see [`crate::mesh::driver`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DriverKind {
+    /// The simbridge plays the robot (lockstep or realtime).
+    Sim,
+    /// A hardware bridge on the robot; never lockstep.
+    External,
+}
+
+/// How the control loop is clocked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Timing {
+    /// The agent's own timer at `rate_hz`.
+    Realtime,
+    /// One step per `SimClock` tick (driver `sim` only).
+    Lockstep,
+}
+
+/// `[formation]` as written.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawFormation {
+    /// `"lattice"` (default) or `"shape"`.
+    #[serde(default)]
+    pub kind: Option<String>,
+    /// For `shape`: id → `[x, y, z]`.
+    #[serde(default)]
+    pub points: Option<BTreeMap<String, [f64; 3]>>,
+}
+
+/// `[limits]` as written.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawLimits {
+    /// Maximum speed (m/s).
+    #[serde(default)]
+    pub max_speed: Option<f64>,
+    /// Maximum acceleration (m/s², UAV).
+    #[serde(default)]
+    pub max_accel: Option<f64>,
+    /// `{ min = [..], max = [..] }`.
+    #[serde(default)]
+    pub geofence: Option<RawGeofence>,
+}
+
+/// A geofence box as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawGeofence {
+    /// Lower corner (m).
+    pub min: [f64; 3],
+    /// Upper corner (m).
+    pub max: [f64; 3],
+}
+
+/// `[ugv]` as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawUgv {
+    /// Distance UGV ↔ cluster centre (m, > 0).
+    pub d_ugv: f64,
+    /// Angle of the vector cluster centre → UGV (degrees).
+    pub angle_deg: f64,
+    /// Radius of the sphere each other UGV presents (m, ≥ 0).
+    pub peer_radius: f64,
+}
+
+/// The file as written: every field optional (defaults and CLI overrides
+/// fill them), unknown fields refused.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawAgentConfig {
+    /// Agent id (required here or as `--id`).
+    pub id: Option<String>,
+    /// `uav` | `ugv` (required here or as `--kind`).
+    pub kind: Option<RobotKind>,
+    /// Fleet name; default `default`.
+    pub fleet: Option<String>,
+    /// Realtime control rate (Hz); default 50.
+    pub rate_hz: Option<f64>,
+    /// Default `sim`.
+    pub driver: Option<DriverKind>,
+    /// Default `realtime`.
+    pub timing: Option<Timing>,
+    /// 0 (default) or 1.
+    pub neighbour_delay_ticks: Option<u64>,
+    /// Default 5 s.
+    pub lockstep_timeout_s: Option<f64>,
+    /// Default 0.5 s.
+    pub staleness_s: Option<f64>,
+    /// Default 0.5 s.
+    pub hold_after_s: Option<f64>,
+    /// Default 2 s.
+    pub stop_after_s: Option<f64>,
+    /// The law's gains (thesis names).
+    #[serde(default)]
+    pub gains: GainsConfig,
+    /// The UAV formation.
+    #[serde(default)]
+    pub formation: RawFormation,
+    /// Output limits.
+    #[serde(default)]
+    pub limits: RawLimits,
+    /// UGV coupling (required for a UGV).
+    #[serde(default)]
+    pub ugv: Option<RawUgv>,
+}
+
+/// Command-line overrides of file values (`None` = keep the file's).
+#[derive(Clone, Debug, Default, PartialEq, clap::Args)]
+pub struct Overrides {
+    /// Agent id.
+    #[arg(long)]
+    pub id: Option<String>,
+    /// Robot kind.
+    #[arg(long, value_parser = parse_kind)]
+    pub kind: Option<RobotKind>,
+    /// Fleet name.
+    #[arg(long)]
+    pub fleet: Option<String>,
+    /// Realtime control rate (Hz).
+    #[arg(long)]
+    pub rate_hz: Option<f64>,
+    /// Robot driver.
+    #[arg(long, value_enum)]
+    pub driver: Option<DriverKind>,
+    /// Loop timing.
+    #[arg(long, value_enum)]
+    pub timing: Option<Timing>,
+}
+
+fn parse_kind(s: &str) -> Result<RobotKind, String> {
+    match s {
+        "uav" => Ok(RobotKind::Uav),
+        "ugv" => Ok(RobotKind::Ugv),
+        other => Err(format!("kind {other:?}: expected uav or ugv")),
+    }
+}
+
+impl RawAgentConfig {
+    /// Field-wise: values set in `over` win.
+    pub fn apply(&mut self, over: &Overrides) {
+        if let Some(v) = &over.id {
+            self.id = Some(v.clone());
+        }
+        if let Some(v) = over.kind {
+            self.kind = Some(v);
+        }
+        if let Some(v) = &over.fleet {
+            self.fleet = Some(v.clone());
+        }
+        if let Some(v) = over.rate_hz {
+            self.rate_hz = Some(v);
+        }
+        if let Some(v) = over.driver {
+            self.driver = Some(v);
+        }
+        if let Some(v) = over.timing {
+            self.timing = Some(v);
+        }
+    }
+}
+
+/// The validated agent configuration.
+#[derive(Clone, Debug)]
+pub struct AgentConfig {
+    /// Agent id.
+    pub id: AgentId,
+    /// Robot kind.
+    pub kind: RobotKind,
+    /// Fleet.
+    pub fleet: FleetName,
+    /// Realtime control rate (Hz), finite and > 0.
+    pub rate_hz: f64,
+    /// Robot driver.
+    pub driver: DriverKind,
+    /// Loop timing (lockstep implies driver sim).
+    pub timing: Timing,
+    /// Lockstep neighbour delay: 0 or 1 tick.
+    pub neighbour_delay_ticks: u64,
+    /// Lockstep: longest wait for the roster's poses of one tick.
+    pub lockstep_timeout: Duration,
+    /// Realtime: neighbour entries this old are stale.
+    pub staleness: Duration,
+    /// Hold after this long without own state.
+    pub hold_after: Duration,
+    /// Stop after this long without own state (≥ `hold_after`).
+    pub stop_after: Duration,
+    /// Resolved gains.
+    pub gains: Gains,
+    /// The UAV formation (a UGV uses its pair formation instead).
+    pub formation: Formation,
+    /// Output limits.
+    pub limits: Limits,
+    /// UGV coupling (`Some` exactly for a UGV).
+    pub ugv: Option<UgvCoupling>,
+}
+
+/// Why a configuration cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("reading agent config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The IO error.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this format (unknown field, wrong type).
+    #[error("parsing agent config {path}: {source}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The TOML error (names the field and line).
+        source: Box<toml::de::Error>,
+    },
+    /// A required field is missing.
+    #[error("{field} is required (in the file or as --{flag})")]
+    Missing {
+        /// The field.
+        field: &'static str,
+        /// The flag that can supply it.
+        flag: &'static str,
+    },
+    /// An id field is not a valid id.
+    #[error("{field} = {value:?}: {source}")]
+    Id {
+        /// The field.
+        field: &'static str,
+        /// The value.
+        value: String,
+        /// Why.
+        source: IdError,
+    },
+    /// A value outside its allowed range.
+    #[error("{field} = {value}: {requirement}")]
+    Invalid {
+        /// The field.
+        field: String,
+        /// The value, as written.
+        value: String,
+        /// What it must satisfy.
+        requirement: &'static str,
+    },
+    /// The gains do not resolve.
+    #[error("gains: {0}")]
+    Gains(#[from] ParamError),
+    /// The formation or the limits are invalid.
+    #[error("{0}")]
+    Law(#[from] LawError),
+}
+
+fn invalid(
+    field: impl Into<String>,
+    value: impl ToString,
+    requirement: &'static str,
+) -> ConfigError {
+    ConfigError::Invalid {
+        field: field.into(),
+        value: value.to_string(),
+        requirement,
+    }
+}
+
+fn seconds(field: &'static str, value: Option<f64>, default: f64) -> Result<Duration, ConfigError> {
+    let v = value.unwrap_or(default);
+    if !v.is_finite() || v <= 0.0 {
+        return Err(invalid(field, v, "must be finite and > 0 (seconds)"));
+    }
+    Duration::try_from_secs_f64(v).map_err(|_| invalid(field, v, "too large"))
+}
+
+impl AgentConfig {
+    /// Reads, overrides and validates the file at `path`.
+    pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_owned(),
+            source,
+        })?;
+        let mut raw: RawAgentConfig =
+            toml::from_str(&text).map_err(|source| ConfigError::Parse {
+                path: path.to_owned(),
+                source: Box::new(source),
+            })?;
+        raw.apply(overrides);
+        Self::from_raw(&raw)
+    }
+
+    /// Parses and validates TOML text (no overrides).
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let raw: RawAgentConfig = toml::from_str(text).map_err(|source| ConfigError::Parse {
+            path: PathBuf::from("<text>"),
+            source: Box::new(source),
+        })?;
+        Self::from_raw(&raw)
+    }
+
+    /// Validates a raw configuration.
+    pub fn from_raw(raw: &RawAgentConfig) -> Result<Self, ConfigError> {
+        let id_text = raw.id.clone().ok_or(ConfigError::Missing {
+            field: "id",
+            flag: "id",
+        })?;
+        let id = AgentId::new(&id_text).map_err(|source| ConfigError::Id {
+            field: "id",
+            value: id_text.clone(),
+            source,
+        })?;
+        let kind = raw.kind.ok_or(ConfigError::Missing {
+            field: "kind",
+            flag: "kind",
+        })?;
+        let fleet_text = raw.fleet.clone().unwrap_or_else(|| "default".into());
+        let fleet = FleetName::new(&fleet_text).map_err(|source| ConfigError::Id {
+            field: "fleet",
+            value: fleet_text.clone(),
+            source,
+        })?;
+        let rate_hz = raw.rate_hz.unwrap_or(50.0);
+        if !rate_hz.is_finite() || rate_hz <= 0.0 || rate_hz > 10_000.0 {
+            return Err(invalid(
+                "rate_hz",
+                rate_hz,
+                "must be finite, > 0 and <= 10000",
+            ));
+        }
+        let driver = raw.driver.unwrap_or(DriverKind::Sim);
+        let timing = raw.timing.unwrap_or(Timing::Realtime);
+        if timing == Timing::Lockstep && driver != DriverKind::Sim {
+            return Err(invalid(
+                "timing",
+                "\"lockstep\"",
+                "lockstep needs driver = \"sim\" (an external robot runs on the wall clock)",
+            ));
+        }
+        let neighbour_delay_ticks = raw.neighbour_delay_ticks.unwrap_or(0);
+        if neighbour_delay_ticks > 1 {
+            return Err(invalid(
+                "neighbour_delay_ticks",
+                neighbour_delay_ticks,
+                "must be 0 or 1",
+            ));
+        }
+        let lockstep_timeout = seconds("lockstep_timeout_s", raw.lockstep_timeout_s, 5.0)?;
+        let staleness = seconds("staleness_s", raw.staleness_s, 0.5)?;
+        let hold_after = seconds("hold_after_s", raw.hold_after_s, 0.5)?;
+        let stop_after = seconds("stop_after_s", raw.stop_after_s, 2.0)?;
+        if stop_after < hold_after {
+            return Err(invalid(
+                "stop_after_s",
+                stop_after.as_secs_f64(),
+                "must be >= hold_after_s",
+            ));
+        }
+        let gains = raw.gains.resolve()?;
+        let formation = match raw.formation.kind.as_deref().unwrap_or("lattice") {
+            "lattice" => {
+                if raw.formation.points.is_some() {
+                    return Err(invalid(
+                        "formation.points",
+                        "(a table)",
+                        "only with formation.kind = \"shape\"",
+                    ));
+                }
+                Formation::Lattice
+            }
+            "shape" => {
+                let points = raw.formation.points.as_ref().ok_or(ConfigError::Missing {
+                    field: "formation.points",
+                    flag: "(no flag: write [formation.points])",
+                })?;
+                Formation::shape(
+                    points
+                        .iter()
+                        .map(|(k, v)| (k.clone(), Vec3::from(*v)))
+                        .collect(),
+                )?
+            }
+            other => {
+                return Err(invalid(
+                    "formation.kind",
+                    format!("{other:?}"),
+                    "must be \"lattice\" or \"shape\"",
+                ))
+            }
+        };
+        let limits = Limits {
+            max_speed: raw.limits.max_speed,
+            max_accel: raw.limits.max_accel,
+            geofence: raw.limits.geofence.as_ref().map(|g| Geofence {
+                min: Vec3::from(g.min),
+                max: Vec3::from(g.max),
+            }),
+        };
+        limits.validate()?;
+        let ugv = match (kind, &raw.ugv) {
+            (RobotKind::Ugv, None) => {
+                return Err(ConfigError::Missing {
+                    field: "ugv",
+                    flag: "(no flag: write [ugv] for a UGV)",
+                })
+            }
+            (RobotKind::Ugv, Some(u)) => {
+                if !u.d_ugv.is_finite() || u.d_ugv <= 0.0 {
+                    return Err(invalid("ugv.d_ugv", u.d_ugv, "must be finite and > 0"));
+                }
+                if !u.angle_deg.is_finite() {
+                    return Err(invalid("ugv.angle_deg", u.angle_deg, "must be finite"));
+                }
+                if !u.peer_radius.is_finite() || u.peer_radius < 0.0 {
+                    return Err(invalid(
+                        "ugv.peer_radius",
+                        u.peer_radius,
+                        "must be finite and >= 0",
+                    ));
+                }
+                Some(UgvCoupling {
+                    d_ugv: u.d_ugv,
+                    angle_rad: u.angle_deg.to_radians(),
+                    peer_radius: u.peer_radius,
+                })
+            }
+            // A UAV ignores a [ugv] section (a launcher may write one file
+            // template for every robot).
+            (RobotKind::Uav, _) => None,
+        };
+        Ok(Self {
+            id,
+            kind,
+            fleet,
+            rate_hz,
+            driver,
+            timing,
+            neighbour_delay_ticks,
+            lockstep_timeout,
+            staleness,
+            hold_after,
+            stop_after,
+            gains,
+            formation,
+            limits,
+            ugv,
+        })
+    }
+}

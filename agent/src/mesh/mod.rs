@@ -1,0 +1,950 @@
+//! The mesh agent: the Zenoh shell around the pure cores.
+//!
+//! Why this shape: everything the agent *decides* lives in pure cores
+//! ([`crate::step`], [`crate::runtime`], [`buffer`]); this module only moves
+//! bytes and reads the clock. Zenoh callbacks never block and never call
+//! Zenoh: they copy the sample into an unbounded tokio channel, and one task
+//! (the loop in [`run`]) owns all state, so there is no lock and no FIFO that
+//! could stall Zenoh's receive thread.
+//!
+//! Per step the agent publishes Telemetry, then RobotCmd (the simbridge
+//! holds the terms when the command arrives). The failsafe
+//! [`Supervisor`] decides whether the step's command or a hold/stop command
+//! goes out. See `/tmp/flock-mesh-contract.md` (the mesh protocol) and the
+//! agent README for the keys and the lockstep steps a–d.
+
+pub mod buffer;
+pub mod driver;
+pub mod near;
+
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context as _;
+use flockmesh_coordinator::net::ZenohArgs;
+use flockmesh_schemas::reject::RejectCounter;
+use flockmesh_schemas::{
+    decode, encode, parse_key, AgentId, Assignment, Estop, Header, Keys, Message, Obstacles, Pose,
+    RobotCmd, RobotState, Shape, SimClock, Stamp, Telemetry, Topic,
+};
+use tokio::sync::mpsc;
+use tracing::{debug, info, info_span, trace, warn, Instrument as _};
+use zenoh::qos::CongestionControl;
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+
+use crate::config::{AgentConfig, Timing};
+use crate::coupling;
+use crate::law::{self, Neighbour, Vec3};
+use crate::runtime::command::{to_robot_cmd, CmdValues};
+use crate::runtime::failsafe::{Decision, Mode, Supervisor, SupervisorConfig};
+use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
+use crate::step::{Controller, RobotKind, StepInput, StepOutput};
+use buffer::PoseBuffer;
+use driver::{RobotDriver, ZenohDriver};
+
+/// What a finished run did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RunReport {
+    /// Control steps computed (commands sent by the loop).
+    pub steps: u64,
+    /// Commands published, the final Stop included.
+    pub commands: u64,
+    /// Malformed samples dropped.
+    pub dropped_samples: u64,
+    /// Lockstep ticks that proceeded after the timeout with poses missing.
+    pub lockstep_timeouts: u64,
+    /// Failsafe mode changes.
+    pub mode_changes: u64,
+}
+
+/// Where a received sample came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Source {
+    Pose,
+    State,
+    Goal,
+    Obstacles,
+    Estop,
+    Assignment,
+    Clock,
+}
+
+/// Everything the Zenoh callbacks hand to the loop.
+enum Input {
+    Sample {
+        source: Source,
+        key: String,
+        bytes: Vec<u8>,
+    },
+    AliveGone(String),
+    Query(Served, Query),
+}
+
+/// Which queryable a query reached.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Served {
+    Pose,
+    Goal,
+    Obstacles,
+}
+
+/// A lockstep tick waiting for its neighbours' poses.
+struct Pending {
+    clock: SimClock,
+    needed: u64,
+    roster: Vec<String>,
+    deadline: Instant,
+}
+
+/// `(variant, value)`: stamps of one kind compare by value.
+fn stamp_order(s: &Stamp) -> (u8, u64) {
+    match *s {
+        Stamp::Tick(t) => (0, t),
+        Stamp::UnixNanos(n) => (1, n),
+    }
+}
+
+fn newer(a: &Header, b: &Header) -> bool {
+    (stamp_order(&a.stamp), a.seq) > (stamp_order(&b.stamp), b.seq)
+}
+
+fn unix_nanos() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        .unwrap_or(0)
+}
+
+fn micros(d: Duration) -> u32 {
+    u32::try_from(d.as_micros()).unwrap_or(u32::MAX)
+}
+
+fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
+    move |e| anyhow::anyhow!("{what}: {e}")
+}
+
+/// The wire obstacle list as the law takes it (walls normalised).
+fn law_obstacles(msg: Option<&Obstacles>) -> Vec<law::Obstacle> {
+    let Some(msg) = msg else {
+        return Vec::new();
+    };
+    msg.obstacles
+        .iter()
+        .map(|o| match &o.shape {
+            Shape::Sphere { centre, radius } => law::Obstacle::Sphere {
+                centre: Vec3::from(*centre),
+                radius: *radius,
+            },
+            Shape::Wall { point, normal } => law::Obstacle::Wall {
+                point: Vec3::from(*point),
+                normal: Vec3::from(*normal).normalize(),
+            },
+        })
+        .collect()
+}
+
+/// The state the loop owns.
+struct Agent<D: RobotDriver> {
+    config: AgentConfig,
+    keys: Keys,
+    epoch: Instant,
+    controller: Controller,
+    supervisor: Supervisor,
+    table: NeighbourTable,
+    buffer: PoseBuffer,
+    rejects: RejectCounter,
+    driver: D,
+    pose_pub: zenoh::pubsub::Publisher<'static>,
+    telemetry_pub: zenoh::pubsub::Publisher<'static>,
+    own: Option<RobotState>,
+    goal: Option<flockmesh_schemas::Goal>,
+    obstacles: Option<Obstacles>,
+    assignment: Option<Assignment>,
+    last_pose: Option<Pose>,
+    pending: Option<Pending>,
+    last_clock_tick: Option<u64>,
+    last_step_start: Option<Instant>,
+    seq_pose: u64,
+    seq_cmd: u64,
+    seq_telemetry: u64,
+    loop_tick: u64,
+    report: RunReport,
+}
+
+impl<D: RobotDriver> Agent<D> {
+    fn now(&self) -> Duration {
+        self.epoch.elapsed()
+    }
+
+    fn mode_decision(&mut self, d: Decision) {
+        if let Some(t) = d.transition {
+            self.report.mode_changes += 1;
+            info!(from = %t.from, to = %t.to, reason = %t.reason, "mode change");
+        }
+    }
+
+    fn reject(&mut self, key: &str, error: &dyn std::fmt::Display) {
+        let now = self.now();
+        let verdict = self.rejects.record(key, now);
+        self.report.dropped_samples = self.rejects.total();
+        if verdict.log {
+            warn!(
+                key,
+                %error,
+                total = verdict.sender_total,
+                suppressed = verdict.suppressed,
+                "dropping a malformed sample"
+            );
+        }
+    }
+
+    fn decode<M: Message>(&mut self, key: &str, bytes: &[u8]) -> Option<M> {
+        match decode::<M>(bytes) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                self.reject(key, &e);
+                None
+            }
+        }
+    }
+
+    /// Handles one input (an engaged emergency stop sends a Stop at once).
+    async fn handle(&mut self, input: Input) -> anyhow::Result<()> {
+        match input {
+            Input::AliveGone(id) => {
+                if self.table.remove(&id) {
+                    info!(neighbour = %id, "neighbour left (liveliness token gone)");
+                }
+                self.buffer.remove(&id);
+                Ok(())
+            }
+            Input::Query(served, query) => self.answer(served, query).await,
+            Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes).await,
+        }
+    }
+
+    async fn sample(&mut self, source: Source, key: &str, bytes: &[u8]) -> anyhow::Result<()> {
+        let now = self.now();
+        match source {
+            Source::Pose => {
+                let id = match parse_key(key) {
+                    Ok(p) => match p.topic {
+                        Topic::Pose { id } => id,
+                        _ => return Ok(()),
+                    },
+                    Err(e) => {
+                        self.reject(key, &e);
+                        return Ok(());
+                    }
+                };
+                if id == self.config.id {
+                    return Ok(());
+                }
+                let Some(pose) = self.decode::<Pose>(key, bytes) else {
+                    return Ok(());
+                };
+                let sample = PoseSample {
+                    kind: match pose.kind {
+                        flockmesh_schemas::RobotKind::Uav => RobotKind::Uav,
+                        flockmesh_schemas::RobotKind::Ugv => RobotKind::Ugv,
+                    },
+                    q: Vec3::from(pose.q),
+                    p: Vec3::from(pose.p),
+                    yaw_rad: pose.yaw_rad,
+                    seq: pose.header.seq,
+                    stamp: pose.header.stamp,
+                };
+                if let Stamp::Tick(t) = pose.header.stamp {
+                    self.buffer.insert(id.as_str(), t, sample);
+                }
+                if let Err(e) = self.table.upsert(id.as_str(), sample, now) {
+                    debug!(%e, "neighbour refused");
+                }
+                Ok(())
+            }
+            Source::State => {
+                if let Some(state) = self.decode::<RobotState>(key, bytes) {
+                    let d = self.supervisor.own_state(now);
+                    self.mode_decision(d);
+                    self.own = Some(state);
+                }
+                Ok(())
+            }
+            Source::Goal => {
+                if let Some(g) = self.decode::<flockmesh_schemas::Goal>(key, bytes) {
+                    self.goal = Some(g);
+                }
+                Ok(())
+            }
+            Source::Obstacles => {
+                if let Some(o) = self.decode::<Obstacles>(key, bytes) {
+                    self.obstacles = Some(o);
+                }
+                Ok(())
+            }
+            Source::Assignment => {
+                if let Some(a) = self.decode::<Assignment>(key, bytes) {
+                    let keep = self
+                        .assignment
+                        .as_ref()
+                        .is_none_or(|cur| a.term >= cur.term);
+                    if keep {
+                        self.assignment = Some(a);
+                    }
+                }
+                Ok(())
+            }
+            Source::Estop => {
+                if let Some(e) = self.decode::<Estop>(key, bytes) {
+                    let d = self.supervisor.estop(e.engaged, now);
+                    let changed = d.transition.is_some();
+                    self.mode_decision(d);
+                    if changed && d.mode == Mode::Estop {
+                        // Stop at once, not at the next step.
+                        let tick = self.current_tick();
+                        let values = to_robot_cmd(Mode::Estop, self.config.kind, None);
+                        self.send_cmd(tick, &values, Stamp::UnixNanos(unix_nanos()))
+                            .await?;
+                    }
+                }
+                Ok(())
+            }
+            Source::Clock => {
+                if self.config.timing != Timing::Lockstep {
+                    return Ok(());
+                }
+                if let Some(clock) = self.decode::<SimClock>(key, bytes) {
+                    self.begin_tick(clock).await?;
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn current_tick(&self) -> u64 {
+        match self.config.timing {
+            Timing::Lockstep => self.last_clock_tick.unwrap_or(0),
+            Timing::Realtime => self.loop_tick,
+        }
+    }
+
+    /// Replies to `pose/<id>` (with `near=x,y,z,r`), `goal` and `obstacles`.
+    async fn answer(&mut self, served: Served, query: Query) -> anyhow::Result<()> {
+        let reply: Option<(String, Vec<u8>)> = if served == Served::Goal {
+            self.goal
+                .as_ref()
+                .map(|g| encode(g).map(|b| (self.keys.goal(), b)))
+                .transpose()?
+        } else if served == Served::Obstacles {
+            self.obstacles
+                .as_ref()
+                .map(|o| encode(o).map(|b| (self.keys.obstacles(), b)))
+                .transpose()?
+        } else {
+            let within = match query.parameters().get("near") {
+                None => Ok(true),
+                Some(text) => near::parse_near(text).map(|n| match &self.last_pose {
+                    Some(p) => (Vec3::from(p.q) - n.point).norm() < n.r,
+                    None => false,
+                }),
+            };
+            match within {
+                Err(e) => {
+                    debug!(%e, "bad near parameter");
+                    None
+                }
+                Ok(false) => None,
+                Ok(true) => self
+                    .last_pose
+                    .as_ref()
+                    .map(|p| encode(p).map(|b| (self.keys.pose(&self.config.id), b)))
+                    .transpose()?,
+            }
+        };
+        if let Some((k, bytes)) = reply {
+            query
+                .reply(k, bytes)
+                .await
+                .map_err(zerr("replying to a query"))?;
+        }
+        Ok(())
+    }
+
+    async fn publish_pose(&mut self, state: &RobotState, stamp: Stamp) -> anyhow::Result<()> {
+        self.seq_pose += 1;
+        let pose = Pose {
+            header: Header::new(self.config.id.clone(), self.seq_pose, stamp),
+            kind: self.config.kind_wire(),
+            q: state.q,
+            p: state.p,
+            yaw_rad: state.yaw_rad,
+        };
+        self.pose_pub
+            .put(encode(&pose)?)
+            .await
+            .map_err(zerr("publishing the pose"))?;
+        self.last_pose = Some(pose);
+        Ok(())
+    }
+
+    async fn send_cmd(
+        &mut self,
+        tick: u64,
+        values: &CmdValues,
+        stamp: Stamp,
+    ) -> anyhow::Result<()> {
+        self.seq_cmd += 1;
+        let cmd = RobotCmd {
+            header: Header::new(self.config.id.clone(), self.seq_cmd, stamp),
+            tick,
+            mode: values.mode,
+            setpoint: values.setpoint(),
+        };
+        self.driver.send(&cmd).await?;
+        self.report.commands += 1;
+        Ok(())
+    }
+
+    /// Lockstep a: a clock tick starts; publish the own pose stamped t.
+    async fn begin_tick(&mut self, clock: SimClock) -> anyhow::Result<()> {
+        if self.last_clock_tick.is_some_and(|t| clock.tick < t) {
+            info!(
+                tick = clock.tick,
+                "simulation restarted: forgetting buffered poses"
+            );
+            self.buffer.clear();
+        }
+        if self.last_clock_tick == Some(clock.tick) && self.pending.is_none() {
+            return Ok(()); // duplicate clock sample of a finished tick
+        }
+        self.last_clock_tick = Some(clock.tick);
+        let t = clock.tick;
+        if let Some(state) = self.own.clone() {
+            self.publish_pose(&state, Stamp::Tick(t)).await?;
+        }
+        let needed = t.saturating_sub(self.config.neighbour_delay_ticks);
+        let roster = clock
+            .roster
+            .iter()
+            .map(|id| id.as_str().to_owned())
+            .collect();
+        self.pending = Some(Pending {
+            clock,
+            needed,
+            roster,
+            deadline: Instant::now() + self.config.lockstep_timeout,
+        });
+        self.try_finish_tick(false).await
+    }
+
+    /// Lockstep b–d: when every roster pose of the needed tick is here (or
+    /// the timeout passed), step and publish.
+    async fn try_finish_tick(&mut self, timed_out: bool) -> anyhow::Result<()> {
+        let Some(p) = &self.pending else {
+            return Ok(());
+        };
+        let missing: Vec<String> = self
+            .buffer
+            .missing(&p.roster, self.config.id.as_str(), p.needed)
+            .into_iter()
+            .map(str::to_owned)
+            .collect();
+        if !missing.is_empty() && !timed_out {
+            return Ok(());
+        }
+        let Some(p) = self.pending.take() else {
+            return Ok(());
+        };
+        if !missing.is_empty() {
+            self.report.lockstep_timeouts += 1;
+            warn!(
+                tick = p.clock.tick,
+                ?missing,
+                "lockstep timeout: proceeding without"
+            );
+        }
+        let others: Vec<(String, PoseSample)> = p
+            .roster
+            .iter()
+            .filter(|id| id.as_str() != self.config.id.as_str())
+            .filter_map(|id| self.buffer.get(id, p.needed).map(|s| (id.clone(), *s)))
+            .collect();
+        let stamp = Stamp::Tick(p.clock.tick);
+        self.control_step(p.clock.tick, p.clock.dt_s, &others, stamp)
+            .await
+    }
+
+    /// Realtime: one timer period.
+    async fn realtime_step(&mut self) -> anyhow::Result<()> {
+        self.loop_tick += 1;
+        let now = self.now();
+        self.table.prune(now);
+        if let Some(state) = self.own.clone() {
+            self.publish_pose(&state, Stamp::UnixNanos(unix_nanos()))
+                .await?;
+        }
+        let others: Vec<(String, PoseSample)> = self
+            .table
+            .ages(now)
+            .into_iter()
+            .filter_map(|(id, _)| self.table.get(&id).map(|e| (id, e.pose)))
+            .collect();
+        let dt = 1.0 / self.config.rate_hz;
+        self.control_step(self.loop_tick, dt, &others, Stamp::UnixNanos(unix_nanos()))
+            .await
+    }
+
+    /// c–d: the controller step on the given neighbour poses (sorted by
+    /// id), the failsafe decision, Telemetry then RobotCmd.
+    async fn control_step(
+        &mut self,
+        tick: u64,
+        dt: f64,
+        others: &[(String, PoseSample)],
+        stamp: Stamp,
+    ) -> anyhow::Result<()> {
+        let started = Instant::now();
+        let period = self
+            .last_step_start
+            .map(|s| started.duration_since(s))
+            .unwrap_or_default();
+        self.last_step_start = Some(started);
+        let d = self.supervisor.tick(self.now());
+        self.mode_decision(d);
+        let output = match self.own.clone() {
+            Some(state) => self.step_on(&state, dt, others),
+            None => None,
+        };
+        let values = to_robot_cmd(d.mode, self.config.kind, output.as_ref());
+        let compute = started.elapsed();
+        self.report.steps += 1;
+        self.seq_telemetry += 1;
+        let (terms, u, neighbours) = match &output {
+            Some(o) => (o.terms, o.u, o.neighbours_used.clone()),
+            None => (law::Terms::default(), Vec3::zeros(), Vec::new()),
+        };
+        let telemetry = Telemetry {
+            header: Header::new(self.config.id.clone(), self.seq_telemetry, stamp),
+            mode: values.mode,
+            grad: terms.grad.into(),
+            cons: terms.cons.into(),
+            int: terms.int.into(),
+            beta: terms.beta.into(),
+            gamma: terms.gamma.into(),
+            delta: terms.delta.into(),
+            total: terms.total.into(),
+            u: u.into(),
+            neighbours: neighbours
+                .iter()
+                .filter_map(|id| AgentId::new(id).ok())
+                .collect(),
+            loop_period_us: micros(period),
+            compute_us: micros(compute),
+            dropped_samples: self.rejects.total(),
+        };
+        match encode(&telemetry) {
+            Ok(bytes) => self
+                .telemetry_pub
+                .put(bytes)
+                .await
+                .map_err(zerr("publishing telemetry"))?,
+            Err(e) => warn!(%e, "telemetry not encodable"),
+        }
+        self.send_cmd(tick, &values, stamp).await?;
+        trace!(tick, mode = ?values.mode, "step");
+        Ok(())
+    }
+
+    /// The law's inputs from the own state and the other agents' poses.
+    fn step_on(
+        &mut self,
+        state: &RobotState,
+        dt: f64,
+        others: &[(String, PoseSample)],
+    ) -> Option<StepOutput> {
+        let q = Vec3::from(state.q);
+        let p = Vec3::from(state.p);
+        let mut obstacles = law_obstacles(self.obstacles.as_ref());
+        let goal = self.goal.as_ref().map(|g| law::Goal {
+            q_r: Vec3::from(g.q_r),
+            p_r: Vec3::from(g.p_r),
+        });
+        let result = match (self.config.kind, &self.config.ugv) {
+            (RobotKind::Ugv, Some(coupling_cfg)) => {
+                let me = self.config.id.as_str();
+                let members: Vec<(Vec3, Vec3)> = self
+                    .assignment
+                    .as_ref()
+                    .and_then(|a| a.clusters.iter().find(|c| c.ugv.as_str() == me))
+                    .map(|c| {
+                        c.members
+                            .iter()
+                            .filter_map(|m| {
+                                others
+                                    .iter()
+                                    .find(|(id, _)| id == m.as_str())
+                                    .map(|(_, s)| (s.q, s.p))
+                            })
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let peers: Vec<Vec3> = others
+                    .iter()
+                    .filter(|(_, s)| s.kind == RobotKind::Ugv)
+                    .map(|(_, s)| s.q)
+                    .collect();
+                let coupled = coupling::ugv_step_inputs(me, q, &members, &peers, coupling_cfg)?;
+                obstacles.extend(coupled.obstacles.iter().cloned());
+                let input = StepInput {
+                    id: me,
+                    q,
+                    p,
+                    yaw_rad: state.yaw_rad,
+                    neighbours: &coupled.neighbours,
+                    obstacles: &obstacles,
+                    goal: None,
+                    orientation: Some(&coupled.orientation),
+                };
+                self.controller.step(&input, dt)
+            }
+            _ => {
+                let r = self.config.gains.r;
+                let neighbours: Vec<Neighbour> = others
+                    .iter()
+                    .filter(|(_, s)| s.kind == RobotKind::Uav && (s.q - q).norm() < r)
+                    .map(|(id, s)| Neighbour {
+                        id: id.clone(),
+                        q: s.q,
+                        p: s.p,
+                    })
+                    .collect();
+                let orientation =
+                    self.goal
+                        .as_ref()
+                        .and_then(|g| g.orientation.as_ref())
+                        .map(|o| law::OrientationRef {
+                            reference_rad: o.reference_rad,
+                            agent: o.agent.as_str().to_owned(),
+                        });
+                let input = StepInput {
+                    id: self.config.id.as_str(),
+                    q,
+                    p,
+                    yaw_rad: state.yaw_rad,
+                    neighbours: &neighbours,
+                    obstacles: &obstacles,
+                    goal: goal.as_ref(),
+                    orientation: orientation.as_ref(),
+                };
+                self.controller.step(&input, dt)
+            }
+        };
+        match result {
+            Ok(out) => Some(out),
+            Err(e) => {
+                warn!(%e, "control step failed: holding");
+                None
+            }
+        }
+    }
+}
+
+impl AgentConfig {
+    /// The wire form of the kind.
+    pub fn kind_wire(&self) -> flockmesh_schemas::RobotKind {
+        match self.kind {
+            RobotKind::Uav => flockmesh_schemas::RobotKind::Uav,
+            RobotKind::Ugv => flockmesh_schemas::RobotKind::Ugv,
+        }
+    }
+
+    /// The controller this configuration describes (a UGV uses its pair
+    /// formation with the virtual cluster agent).
+    pub fn controller(&self) -> anyhow::Result<Controller> {
+        let formation = match (&self.kind, &self.ugv) {
+            (RobotKind::Ugv, Some(c)) => coupling::ugv_formation(self.id.as_str(), c)?,
+            _ => self.formation.clone(),
+        };
+        Ok(Controller::new(
+            self.kind,
+            self.gains.clone(),
+            formation,
+            self.limits.clone(),
+        ))
+    }
+}
+
+/// Runs one agent until `shutdown` completes (or a fatal error): opens the
+/// session from `zenoh`, declares everything, runs the control loop, then
+/// publishes a final Stop command, undeclares and closes the session.
+pub async fn run(
+    config: AgentConfig,
+    zenoh: &ZenohArgs,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<RunReport> {
+    let span = info_span!("agent", agent = %config.id);
+    run_inner(config, zenoh, shutdown).instrument(span).await
+}
+
+async fn run_inner(
+    config: AgentConfig,
+    zenoh: &ZenohArgs,
+    shutdown: impl Future<Output = ()>,
+) -> anyhow::Result<RunReport> {
+    let session = zenoh.open().await.context("opening the Zenoh session")?;
+    let keys = Keys::new(&config.fleet);
+    let id = config.id.clone();
+    let (tx, mut rx) = mpsc::unbounded_channel::<Input>();
+
+    let driver = ZenohDriver::new(&session, &keys, &id, config.driver).await?;
+    if config.timing == Timing::Lockstep && !driver.lockstep_capable() {
+        anyhow::bail!("driver {:?} cannot run lockstep", config.driver);
+    }
+    let congestion = match config.timing {
+        Timing::Lockstep => CongestionControl::Block,
+        Timing::Realtime => CongestionControl::Drop,
+    };
+    let pose_pub = session
+        .declare_publisher(keys.pose(&id))
+        .congestion_control(congestion)
+        .await
+        .map_err(zerr("declaring the pose publisher"))?;
+    let telemetry_pub = session
+        .declare_publisher(keys.telemetry(&id))
+        .congestion_control(congestion)
+        .await
+        .map_err(zerr("declaring the telemetry publisher"))?;
+
+    let mut subscribers = Vec::new();
+    for (source, key) in [
+        (Source::State, driver.state_key().to_owned()),
+        (Source::Pose, keys.all_poses()),
+        (Source::Goal, keys.goal()),
+        (Source::Obstacles, keys.obstacles()),
+        (Source::Estop, keys.estop()),
+        (Source::Assignment, keys.assignment()),
+        (Source::Clock, keys.sim_clock()),
+    ] {
+        let tx = tx.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample: zenoh::sample::Sample| {
+                // Never blocks: an unbounded send only fails when the loop
+                // has ended.
+                let _ = tx.send(Input::Sample {
+                    source,
+                    key: sample.key_expr().as_str().to_owned(),
+                    bytes: sample.payload().to_bytes().into_owned(),
+                });
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+        subscribers.push(sub);
+    }
+    let alive_tx = tx.clone();
+    let alive_sub = session
+        .liveliness()
+        .declare_subscriber(keys.all_alive())
+        .callback(move |sample: zenoh::sample::Sample| {
+            if sample.kind() == SampleKind::Delete {
+                if let Ok(parsed) = parse_key(sample.key_expr().as_str()) {
+                    if let Topic::Alive { id } = parsed.topic {
+                        let _ = alive_tx.send(Input::AliveGone(id.as_str().to_owned()));
+                    }
+                }
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to liveliness"))?;
+    let epoch = Instant::now();
+    let mut agent = Agent {
+        controller: config.controller()?,
+        supervisor: Supervisor::new(SupervisorConfig {
+            hold_after: config.hold_after,
+            stop_after: config.stop_after,
+        })?,
+        table: NeighbourTable::new(
+            id.as_str(),
+            NeighbourConfig {
+                staleness: config.staleness,
+                ..NeighbourConfig::default()
+            },
+        )?,
+        buffer: PoseBuffer::new(buffer::DEFAULT_DEPTH),
+        rejects: RejectCounter::new(),
+        keys: keys.clone(),
+        epoch,
+        driver,
+        pose_pub,
+        telemetry_pub,
+        own: None,
+        goal: None,
+        obstacles: None,
+        assignment: None,
+        last_pose: None,
+        pending: None,
+        last_clock_tick: None,
+        last_step_start: None,
+        seq_pose: 0,
+        seq_cmd: 0,
+        seq_telemetry: 0,
+        loop_tick: 0,
+        report: RunReport::default(),
+        config,
+    };
+
+    // Late joiner: fetch the goal and the obstacles others hold.
+    // Our own queryables come after this, so the gets do not wait for
+    // them.
+    fetch_latest(&session, &keys, &mut agent).await;
+    let mut queryables = Vec::new();
+    for (served, key) in [
+        (Served::Pose, keys.pose(&id)),
+        (Served::Goal, keys.goal()),
+        (Served::Obstacles, keys.obstacles()),
+    ] {
+        let tx = tx.clone();
+        let q = session
+            .declare_queryable(key.clone())
+            .callback(move |query: Query| {
+                let _ = tx.send(Input::Query(served, query));
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("declaring the queryable {key}: {e}"))?;
+        queryables.push(q);
+    }
+
+    let token = session
+        .liveliness()
+        .declare_token(keys.alive(&id))
+        .await
+        .map_err(zerr("declaring the liveliness token"))?;
+    info!(timing = ?agent.config.timing, driver = ?agent.config.driver, "agent running");
+
+    let period = Duration::from_secs_f64(1.0 / agent.config.rate_hz);
+    let mut interval = tokio::time::interval(period);
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let realtime = agent.config.timing == Timing::Realtime;
+    tokio::pin!(shutdown);
+    let result: anyhow::Result<()> = loop {
+        let deadline = agent.pending.as_ref().map(|p| p.deadline);
+        tokio::select! {
+            _ = &mut shutdown => break Ok(()),
+            input = rx.recv() => {
+                let Some(input) = input else { break Ok(()) };
+                let is_pose = matches!(input, Input::Sample { source: Source::Pose, .. });
+                if let Err(e) = agent.handle(input).await {
+                    break Err(e);
+                }
+                if is_pose && agent.pending.is_some() {
+                    if let Err(e) = agent.try_finish_tick(false).await {
+                        break Err(e);
+                    }
+                }
+            }
+            _ = interval.tick(), if realtime => {
+                if let Err(e) = agent.realtime_step().await {
+                    break Err(e);
+                }
+            }
+            _ = sleep_until(deadline), if deadline.is_some() => {
+                if let Err(e) = agent.try_finish_tick(true).await {
+                    break Err(e);
+                }
+            }
+        }
+    };
+
+    // Graceful end: a final Stop, then undeclare everything.
+    let tick = agent.current_tick();
+    let stop = to_robot_cmd(Mode::Stop, agent.config.kind, None);
+    if let Err(e) = agent
+        .send_cmd(tick, &stop, Stamp::UnixNanos(unix_nanos()))
+        .await
+    {
+        warn!(%e, "final stop command not sent");
+    }
+    agent.report.dropped_samples = agent.rejects.total();
+    let report = agent.report.clone();
+    let Agent {
+        driver,
+        pose_pub,
+        telemetry_pub,
+        ..
+    } = agent;
+    let _ = token.undeclare().await;
+    let _ = alive_sub.undeclare().await;
+    for s in subscribers {
+        let _ = s.undeclare().await;
+    }
+    for q in queryables {
+        let _ = q.undeclare().await;
+    }
+    let _ = pose_pub.undeclare().await;
+    let _ = telemetry_pub.undeclare().await;
+    let _ = driver.close().await;
+    session
+        .close()
+        .await
+        .map_err(zerr("closing the Zenoh session"))?;
+    info!(?report, "agent stopped");
+    result.map(|()| report)
+}
+
+async fn sleep_until(deadline: Option<Instant>) {
+    match deadline {
+        Some(d) => tokio::time::sleep_until(d.into()).await,
+        None => std::future::pending().await,
+    }
+}
+
+/// `get`s `goal` and `obstacles` (timeout 1 s) and keeps, of each, the
+/// reply with the highest `(stamp, seq)`.
+async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, keys: &Keys, agent: &mut Agent<D>) {
+    let timeout = Duration::from_secs(1);
+    let mut best_goal: BTreeMap<(u8, u64, u64), flockmesh_schemas::Goal> = BTreeMap::new();
+    let mut best_obstacles: BTreeMap<(u8, u64, u64), Obstacles> = BTreeMap::new();
+    for key in [keys.goal(), keys.obstacles()] {
+        let replies = match session.get(key.clone()).timeout(timeout).await {
+            Ok(r) => r,
+            Err(e) => {
+                debug!(%e, key, "get failed");
+                continue;
+            }
+        };
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(sample) = reply.result() else { continue };
+            let bytes = sample.payload().to_bytes();
+            let k = sample.key_expr().as_str().to_owned();
+            if key == keys.goal() {
+                if let Some(g) = agent.decode::<flockmesh_schemas::Goal>(&k, &bytes) {
+                    let (a, b) = stamp_order(&g.header.stamp);
+                    best_goal.insert((a, b, g.header.seq), g);
+                }
+            } else if let Some(o) = agent.decode::<Obstacles>(&k, &bytes) {
+                let (a, b) = stamp_order(&o.header.stamp);
+                best_obstacles.insert((a, b, o.header.seq), o);
+            }
+        }
+    }
+    if let Some((_, g)) = best_goal.pop_last() {
+        if agent
+            .goal
+            .as_ref()
+            .is_none_or(|cur| newer(&g.header, &cur.header))
+        {
+            agent.goal = Some(g);
+        }
+    }
+    if let Some((_, o)) = best_obstacles.pop_last() {
+        if agent
+            .obstacles
+            .as_ref()
+            .is_none_or(|cur| newer(&o.header, &cur.header))
+        {
+            agent.obstacles = Some(o);
+        }
+    }
+}

@@ -1,0 +1,61 @@
+//! The agent's runtime decisions as pure, synchronously testable cores.
+//!
+//! The `flockmesh-agent` process runs one Zenoh shell per robot. Everything
+//! that shell has to *decide* lives here, so the shell only moves bytes and
+//! reads the clock:
+//!
+//! - [`neighbours`]: the latest pose of every other agent, with sequence
+//!   ordering, staleness and a bounded capacity; it produces the sorted
+//!   neighbour candidates the control step takes and answers `near`
+//!   queries.
+//! - [`failsafe`]: the mode machine (`Track`, `Hold`, `Stop`, `Estop`) fed
+//!   by own-state arrivals, the mission station's emergency stop and
+//!   ticks.
+//! - [`lockstep`]: the simulator's lockstep gate: may tick `t` be computed
+//!   yet, or has its timeout expired?
+//! - [`command`]: the robot command a failsafe mode and a control step
+//!   produce.
+//!
+//! Nothing here reads a clock, sleeps, spawns or does IO. Time is handed in
+//! as a [`Duration`] "now" since an arbitrary epoch chosen by the caller
+//! (the shell uses a monotonic clock; tests use literal values), so every
+//! decision is a function of the inputs and can be asserted exactly.
+//! A `now` earlier than a time already seen is tolerated: ages saturate at
+//! zero rather than panic.
+
+use std::time::Duration;
+
+pub mod command;
+pub mod failsafe;
+pub mod lockstep;
+pub mod neighbours;
+
+/// A runtime configuration value that cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum ConfigError {
+    /// A duration outside its allowed range.
+    #[error("{field} = {value:?} is invalid: {requirement}")]
+    Duration {
+        /// The configuration field, e.g. `failsafe.hold_after`.
+        field: &'static str,
+        /// The value given.
+        value: Duration,
+        /// What the value must satisfy.
+        requirement: &'static str,
+    },
+    /// A count outside its allowed range.
+    #[error("{field} = {value} is invalid: {requirement}")]
+    Count {
+        /// The configuration field, e.g. `neighbours.capacity`.
+        field: &'static str,
+        /// The value given.
+        value: usize,
+        /// What the value must satisfy.
+        requirement: &'static str,
+    },
+}
+
+/// `now − then`, or zero if the caller's clock went backwards.
+pub(crate) fn age(now: Duration, then: Duration) -> Duration {
+    now.saturating_sub(then)
+}

@@ -1,0 +1,375 @@
+//! `mesh::run` in-process against a test-side router session that plays the
+//! robot (and the simbridge): real Zenoh sessions on loopback, explicit
+//! tcp/127.0.0.1 ports from the OS, multicast off, every wait bounded.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use flockmesh_agent::config::AgentConfig;
+use flockmesh_agent::law::{Neighbour, Vec3};
+use flockmesh_agent::mesh::{self, near, RunReport};
+use flockmesh_agent::step::StepInput;
+use flockmesh_coordinator::net::{SessionMode, ZenohArgs};
+use flockmesh_schemas::{
+    encode, AgentId, CmdMode, Estop, FleetName, Header, Keys, Pose, RobotCmd, RobotKind,
+    RobotState, Setpoint, SimClock, Stamp, Telemetry,
+};
+use tokio::sync::{mpsc, oneshot};
+use tokio::task::JoinHandle;
+use zenoh::qos::CongestionControl;
+
+const WAIT: Duration = Duration::from_secs(15);
+
+fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind :0");
+    l.local_addr().expect("local addr").port()
+}
+
+fn id(s: &str) -> AgentId {
+    AgentId::new(s).expect("valid id")
+}
+
+struct Harness {
+    router: zenoh::Session,
+    keys: Keys,
+    endpoint: String,
+}
+
+impl Harness {
+    async fn new(fleet: &str) -> Self {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port());
+        let args = ZenohArgs {
+            config: None,
+            mode: Some(SessionMode::Router),
+            connect: Vec::new(),
+            listen: vec![endpoint.clone()],
+            no_multicast_scouting: true,
+        };
+        let router = args.open().await.expect("router session");
+        Self {
+            router,
+            keys: Keys::new(&FleetName::new(fleet).expect("fleet")),
+            endpoint,
+        }
+    }
+
+    fn start(&self, toml: &str) -> (oneshot::Sender<()>, JoinHandle<anyhow::Result<RunReport>>) {
+        let config = AgentConfig::from_toml(toml).expect("valid config");
+        let zenoh = ZenohArgs::client_of(&self.endpoint);
+        let (tx, rx) = oneshot::channel::<()>();
+        let handle = tokio::spawn(async move {
+            mesh::run(config, &zenoh, async {
+                let _ = rx.await;
+            })
+            .await
+        });
+        (tx, handle)
+    }
+
+    async fn wait_alive(&self, agent: &AgentId) {
+        let key = self.keys.alive(agent);
+        tokio::time::timeout(WAIT, async {
+            loop {
+                let replies = self
+                    .router
+                    .liveliness()
+                    .get(key.clone())
+                    .await
+                    .expect("get");
+                if let Ok(r) = replies.recv_async().await {
+                    if r.result().is_ok() {
+                        return;
+                    }
+                }
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        })
+        .await
+        .expect("agent token within the timeout");
+        // Declarations take a moment to propagate.
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+
+    async fn put<M: flockmesh_schemas::Message>(&self, key: String, m: &M) {
+        self.router
+            .put(key, encode(m).expect("encodable"))
+            .congestion_control(CongestionControl::Block)
+            .await
+            .expect("put");
+    }
+
+    async fn put_raw(&self, key: String, bytes: Vec<u8>) {
+        self.router.put(key, bytes).await.expect("put");
+    }
+
+    async fn subscribe<M: flockmesh_schemas::Message + Send + 'static>(
+        &self,
+        key: String,
+    ) -> (zenoh::pubsub::Subscriber<()>, mpsc::UnboundedReceiver<M>) {
+        let (tx, rx) = mpsc::unbounded_channel();
+        let sub = self
+            .router
+            .declare_subscriber(key)
+            .callback(move |s: zenoh::sample::Sample| {
+                if let Ok(m) = flockmesh_schemas::decode::<M>(&s.payload().to_bytes()) {
+                    let _ = tx.send(m);
+                }
+            })
+            .await
+            .expect("subscriber");
+        (sub, rx)
+    }
+}
+
+fn state(agent: &str, seq: u64, stamp: Stamp, q: [f64; 3]) -> RobotState {
+    RobotState {
+        header: Header::new(id(agent), seq, stamp),
+        kind: RobotKind::Uav,
+        q,
+        p: [0.0; 3],
+        yaw_rad: 0.0,
+        yaw_rate_rad_s: 0.0,
+    }
+}
+
+/// Waits for the first received value satisfying `pred`.
+async fn until<M>(rx: &mut mpsc::UnboundedReceiver<M>, what: &str, pred: impl Fn(&M) -> bool) -> M {
+    tokio::time::timeout(WAIT, async {
+        loop {
+            match rx.recv().await {
+                Some(m) if pred(&m) => return m,
+                Some(_) => {}
+                None => panic!("channel closed waiting for {what}"),
+            }
+        }
+    })
+    .await
+    .unwrap_or_else(|_| panic!("timed out waiting for {what}"))
+}
+
+/// Publishes the robot's state every 20 ms while `feeding` is set.
+fn feeder(h: Arc<Harness>, agent: &'static str, feeding: Arc<AtomicBool>) -> JoinHandle<()> {
+    tokio::spawn(async move {
+        let mut seq = 0;
+        loop {
+            if feeding.load(Ordering::SeqCst) {
+                seq += 1;
+                let s = state(agent, seq, Stamp::UnixNanos(seq), [0.0, 0.0, 1.0]);
+                h.put(h.keys.robot_state(&id(agent)), &s).await;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+}
+
+fn realtime_toml(agent: &str, fleet: &str) -> String {
+    format!(
+        "id = \"{agent}\"\nkind = \"uav\"\nfleet = \"{fleet}\"\nrate_hz = 50.0\n\
+         hold_after_s = 0.5\nstop_after_s = 2.0\n[limits]\nmax_speed = 1.0\n"
+    )
+}
+
+async fn stop(tx: oneshot::Sender<()>, handle: JoinHandle<anyhow::Result<RunReport>>) -> RunReport {
+    let _ = tx.send(());
+    tokio::time::timeout(WAIT, handle)
+        .await
+        .expect("agent stops within the timeout")
+        .expect("agent task")
+        .expect("agent run ok")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn commands_estop_latch_and_failsafe_modes() {
+    let h = Arc::new(Harness::new("t-modes").await);
+    let me = id("uav1");
+    let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
+    let (_ts, mut tel) = h.subscribe::<Telemetry>(h.keys.telemetry(&me)).await;
+    let (tx, handle) = h.start(&realtime_toml("uav1", "t-modes"));
+    h.wait_alive(&me).await;
+    let feeding = Arc::new(AtomicBool::new(true));
+    let feed = feeder(h.clone(), "uav1", feeding.clone());
+
+    // Fresh state: Track commands and telemetry.
+    until(&mut cmds, "a Track command", |c| c.mode == CmdMode::Track).await;
+    let t = until(&mut tel, "Track telemetry", |t| t.mode == CmdMode::Track).await;
+    assert_eq!(t.header.sender, me);
+
+    // Estop: Stop at once, latched while states keep arriving.
+    let estop = |engaged, seq| Estop {
+        header: Header::new(id("station"), seq, Stamp::UnixNanos(seq)),
+        engaged,
+        reason: "test".into(),
+    };
+    h.put(h.keys.estop(), &estop(true, 1)).await;
+    until(&mut cmds, "a Stop command", |c| c.mode == CmdMode::Stop).await;
+    for _ in 0..10 {
+        let c = until(&mut cmds, "a command", |_| true).await;
+        assert_eq!(c.mode, CmdMode::Stop, "estop is latched");
+        if let Setpoint::Velocity { world, .. } = c.setpoint {
+            assert_eq!(world, [0.0; 3]);
+        }
+    }
+    h.put(h.keys.estop(), &estop(false, 2)).await;
+    until(&mut cmds, "Track after the release", |c| {
+        c.mode == CmdMode::Track
+    })
+    .await;
+
+    // No state: Hold, then Stop, in that order.
+    feeding.store(false, Ordering::SeqCst);
+    until(&mut cmds, "Hold without state", |c| c.mode == CmdMode::Hold).await;
+    let next = until(&mut cmds, "a mode change after Hold", |c| {
+        c.mode != CmdMode::Hold
+    })
+    .await;
+    assert_eq!(next.mode, CmdMode::Stop);
+
+    feed.abort();
+    let report = stop(tx, handle).await;
+    assert!(report.mode_changes >= 4, "{report:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn garbage_is_counted_and_the_agent_keeps_commanding() {
+    let h = Arc::new(Harness::new("t-garbage").await);
+    let me = id("uav1");
+    let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
+    let (_ts, mut tel) = h.subscribe::<Telemetry>(h.keys.telemetry(&me)).await;
+    let (tx, handle) = h.start(&realtime_toml("uav1", "t-garbage"));
+    h.wait_alive(&me).await;
+    let feeding = Arc::new(AtomicBool::new(true));
+    let feed = feeder(h.clone(), "uav1", feeding.clone());
+    until(&mut cmds, "a Track command", |c| c.mode == CmdMode::Track).await;
+
+    for i in 0..1000u32 {
+        let junk = vec![0xff; (i % 17 + 1) as usize];
+        h.put_raw(h.keys.pose(&id("ghost")), junk.clone()).await;
+        h.put_raw(h.keys.robot_state(&me), junk).await;
+    }
+    let t = until(&mut tel, "2000 dropped samples", |t| {
+        t.dropped_samples >= 2000
+    })
+    .await;
+    assert_eq!(t.dropped_samples, 2000);
+    until(&mut cmds, "Track after the garbage", |c| {
+        c.mode == CmdMode::Track
+    })
+    .await;
+
+    feed.abort();
+    let report = stop(tx, handle).await;
+    assert_eq!(report.dropped_samples, 2000);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn near_queries_answer_only_within_range() {
+    let h = Arc::new(Harness::new("t-near").await);
+    let me = id("uav1");
+    let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
+    let (tx, handle) = h.start(&realtime_toml("uav1", "t-near"));
+    h.wait_alive(&me).await;
+    let feeding = Arc::new(AtomicBool::new(true));
+    let feed = feeder(h.clone(), "uav1", feeding.clone());
+    until(&mut cmds, "a Track command", |c| c.mode == CmdMode::Track).await;
+
+    let inside = near::parse_near("1,0,1,1.5").unwrap();
+    let found = near::query_near(&h.router, &h.keys, &inside, Duration::from_secs(1))
+        .await
+        .expect("near query");
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert_eq!(found[0].id, "uav1");
+    assert_eq!(found[0].q, [0.0, 0.0, 1.0]);
+    assert!((found[0].distance_m - 1.0).abs() < 1e-12);
+    let outside = near::parse_near("1,0,1,0.5").unwrap();
+    let none = near::query_near(&h.router, &h.keys, &outside, Duration::from_secs(1))
+        .await
+        .expect("near query");
+    assert!(none.is_empty(), "{none:?}");
+
+    feed.abort();
+    stop(tx, handle).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_tick_equals_a_direct_controller_step() {
+    let h = Harness::new("t-lock").await;
+    let me = id("uav1");
+    let toml = "id = \"uav1\"\nkind = \"uav\"\nfleet = \"t-lock\"\ntiming = \"lockstep\"\n\
+                neighbour_delay_ticks = 0\nlockstep_timeout_s = 10.0\n[limits]\nmax_speed = 1.0\n";
+    let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
+    let (_ts, mut tel) = h.subscribe::<Telemetry>(h.keys.telemetry(&me)).await;
+    let (tx, handle) = h.start(toml);
+    h.wait_alive(&me).await;
+
+    let own_q = [0.0, 0.0, 1.0];
+    let other_q = [0.3, 0.1, 1.0];
+    h.put(
+        h.keys.robot_state(&me),
+        &state("uav1", 1, Stamp::Tick(0), own_q),
+    )
+    .await;
+    let clock = SimClock {
+        header: Header::new(id("simbridge"), 1, Stamp::Tick(0)),
+        tick: 0,
+        dt_s: 0.02,
+        t_s: 0.0,
+        roster: vec![id("uav1"), id("uav2")],
+    };
+    h.put(h.keys.sim_clock(), &clock).await;
+    // The fake neighbour's pose of tick 0 arrives after the clock: the
+    // agent must wait for it.
+    let pose = Pose {
+        header: Header::new(id("uav2"), 1, Stamp::Tick(0)),
+        kind: RobotKind::Uav,
+        q: other_q,
+        p: [0.1, 0.0, 0.0],
+        yaw_rad: 0.0,
+    };
+    h.put(h.keys.pose(&id("uav2")), &pose).await;
+
+    let cmd = until(&mut cmds, "the command of tick 0", |c| {
+        c.tick == 0 && c.mode == CmdMode::Track
+    })
+    .await;
+    let t = until(&mut tel, "telemetry of tick 0", |t| {
+        t.header.stamp == Stamp::Tick(0)
+    })
+    .await;
+
+    let config = AgentConfig::from_toml(toml).unwrap();
+    let mut controller = config.controller().unwrap();
+    let neighbours = [Neighbour {
+        id: "uav2".into(),
+        q: Vec3::from(other_q),
+        p: Vec3::new(0.1, 0.0, 0.0),
+    }];
+    let out = controller
+        .step(
+            &StepInput {
+                id: "uav1",
+                q: Vec3::from(own_q),
+                p: Vec3::zeros(),
+                yaw_rad: 0.0,
+                neighbours: &neighbours,
+                obstacles: &[],
+                goal: None,
+                orientation: None,
+            },
+            0.02,
+        )
+        .unwrap();
+    let Setpoint::Velocity { world, body, .. } = cmd.setpoint else {
+        panic!("velocity setpoint expected");
+    };
+    assert_eq!(world, <[f64; 3]>::from(out.command.world_velocity));
+    assert_eq!(body, <[f64; 3]>::from(out.command.body_velocity));
+    assert_ne!(world, [0.0; 3], "the neighbour must move the agent");
+    assert_eq!(t.grad, <[f64; 3]>::from(out.terms.grad));
+    assert_eq!(t.u, <[f64; 3]>::from(out.u));
+    assert_eq!(t.neighbours, vec![id("uav2")]);
+
+    let report = stop(tx, handle).await;
+    assert_eq!(report.lockstep_timeouts, 0);
+    assert_eq!(report.steps, 1);
+}

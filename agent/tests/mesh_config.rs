@@ -1,0 +1,90 @@
+//! The agent config file: defaults, overrides, and errors that name the
+//! field and the value.
+
+use std::time::Duration;
+
+use flockmesh_agent::config::{AgentConfig, DriverKind, Overrides, RawAgentConfig, Timing};
+use flockmesh_agent::step::RobotKind;
+
+fn err(text: &str) -> String {
+    AgentConfig::from_toml(text).unwrap_err().to_string()
+}
+
+#[test]
+fn defaults_fill_a_minimal_file() {
+    let c = AgentConfig::from_toml("id = \"uav1\"\nkind = \"uav\"\n").unwrap();
+    assert_eq!(c.id.as_str(), "uav1");
+    assert_eq!(c.fleet.as_str(), "default");
+    assert_eq!(c.rate_hz, 50.0);
+    assert_eq!(c.driver, DriverKind::Sim);
+    assert_eq!(c.timing, Timing::Realtime);
+    assert_eq!(c.neighbour_delay_ticks, 0);
+    assert_eq!(c.lockstep_timeout, Duration::from_secs(5));
+    assert_eq!(c.hold_after, Duration::from_millis(500));
+    assert_eq!(c.stop_after, Duration::from_secs(2));
+    // Table 6.1: r = k * d = 7 * 0.5.
+    assert_eq!(c.gains.r, 3.5);
+    assert!(c.ugv.is_none());
+}
+
+#[test]
+fn a_ugv_file_with_shape_and_coupling() {
+    let c = AgentConfig::from_toml(
+        "id = \"ugv1\"\nkind = \"ugv\"\ntiming = \"lockstep\"\nneighbour_delay_ticks = 1\n\
+         [gains]\nc1_beta = 2.0\n[formation]\nkind = \"shape\"\n\
+         [formation.points]\nuav1 = [0.0, 0.0, 0.0]\nuav2 = [0.5, 0.0, 0.0]\n\
+         [limits]\nmax_speed = 0.5\n[ugv]\nd_ugv = 0.5\nangle_deg = 180.0\npeer_radius = 0.15\n",
+    )
+    .unwrap();
+    assert_eq!(c.kind, RobotKind::Ugv);
+    assert_eq!(c.gains.c1_beta, 2.0);
+    let u = c.ugv.unwrap();
+    assert_eq!(u.angle_rad, std::f64::consts::PI);
+    assert_eq!(c.limits.max_speed, Some(0.5));
+}
+
+#[test]
+fn overrides_win_over_the_file() {
+    let mut raw: RawAgentConfig = toml::from_str("id = \"uav1\"\nkind = \"uav\"\n").unwrap();
+    raw.apply(&Overrides {
+        id: Some("uav7".into()),
+        rate_hz: Some(100.0),
+        timing: Some(Timing::Lockstep),
+        ..Overrides::default()
+    });
+    let c = AgentConfig::from_raw(&raw).unwrap();
+    assert_eq!(c.id.as_str(), "uav7");
+    assert_eq!(c.rate_hz, 100.0);
+    assert_eq!(c.timing, Timing::Lockstep);
+}
+
+#[test]
+fn errors_name_the_field_and_the_value() {
+    assert!(err("id = \"uav1\"\nkind = \"uav\"\nbogus = 1\n").contains("bogus"));
+    assert_eq!(
+        err("kind = \"uav\"\n"),
+        "id is required (in the file or as --id)"
+    );
+    assert!(err("id = \"a/b\"\nkind = \"uav\"\n").starts_with("id = \"a/b\""));
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nrate_hz = -5.0\n"),
+        "rate_hz = -5: must be finite, > 0 and <= 10000"
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nneighbour_delay_ticks = 2\n"),
+        "neighbour_delay_ticks = 2: must be 0 or 1"
+    );
+    assert!(
+        err("id = \"u\"\nkind = \"uav\"\ndriver = \"external\"\ntiming = \"lockstep\"\n")
+            .starts_with("timing = \"lockstep\": lockstep needs driver = \"sim\"")
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nhold_after_s = 1.0\nstop_after_s = 0.5\n"),
+        "stop_after_s = 0.5: must be >= hold_after_s"
+    );
+    assert!(err("id = \"u\"\nkind = \"ugv\"\n").starts_with("ugv is required"));
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\n[formation]\nkind = \"ring\"\n"),
+        "formation.kind = \"ring\": must be \"lattice\" or \"shape\""
+    );
+}

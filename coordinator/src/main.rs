@@ -1,0 +1,344 @@
+//! `flockmesh-coordinator`: the mission station's commands.
+//!
+//! ```text
+//! flockmesh-coordinator [ZENOH ARGS] [--fleet F] [--sender ID] goal --position x,y,z
+//!                       [--velocity x,y,z] [--orientation-deg A --orientation-agent ID]
+//! flockmesh-coordinator ... goal --waypoints FILE
+//! flockmesh-coordinator ... obstacles add-sphere --id ID --centre x,y,z --radius R
+//! flockmesh-coordinator ... obstacles add-wall --id ID --point x,y,z --normal x,y,z
+//! flockmesh-coordinator ... obstacles remove --id ID
+//! flockmesh-coordinator ... obstacles load FILE
+//! flockmesh-coordinator ... obstacles clear
+//! flockmesh-coordinator ... estop [--reason TEXT]
+//! flockmesh-coordinator ... clear
+//! ```
+//!
+//! Each command opens one Zenoh session, publishes, and exits. Late joiners
+//! are served by the agents, which keep the latest goal and obstacle set
+//! and answer `get` on those keys; so that `obstacles add`/`remove`
+//! compose, they first `get` the fleet's current set (waiting at most
+//! [`GET_TIMEOUT`]), edit it and publish the whole set with a higher seq.
+//! `clear` releases an engaged emergency stop.
+//!
+//! Zenoh's `put` returns once the sample is queued, not sent; the command
+//! waits [`FLUSH_WAIT`] before closing so the sample leaves the process (a
+//! documented sleep: Zenoh 1.10 has no stable "flush" call).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use flockmesh_coordinator::mission::{self, GoalSpec, WaypointPlan};
+use flockmesh_coordinator::net::ZenohArgs;
+use flockmesh_schemas::{
+    decode, encode, AgentId, FleetName, Header, Keys, Message, Obstacles, Stamp,
+};
+use zenoh::qos::CongestionControl;
+
+/// How long `obstacles add/remove` wait for the fleet's current set.
+const GET_TIMEOUT: Duration = Duration::from_secs(1);
+/// How long a command waits after its last put before closing.
+const FLUSH_WAIT: Duration = Duration::from_millis(200);
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "flockmesh-coordinator",
+    version,
+    about = "Flockmesh mission station: goals, obstacles, emergency stop"
+)]
+struct Cli {
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// The fleet to command.
+    #[arg(long, default_value = "default", global = true)]
+    fleet: String,
+    /// The sender id written into every message header.
+    #[arg(long, default_value = "mission", global = true)]
+    sender: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Publish a goal, or play a waypoint file.
+    Goal(GoalArgs),
+    /// Edit the fleet's obstacle set.
+    Obstacles {
+        #[command(subcommand)]
+        action: ObstacleAction,
+    },
+    /// Engage the emergency stop on every agent.
+    Estop {
+        /// Why (at most 256 bytes).
+        #[arg(long, default_value = "")]
+        reason: String,
+    },
+    /// Release the emergency stop.
+    Clear,
+}
+
+#[derive(Debug, clap::Args)]
+#[command(group(clap::ArgGroup::new("target").required(true).args(["position", "waypoints"])))]
+struct GoalArgs {
+    /// Reference position of the formation centroid, x,y,z (m).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    position: Option<String>,
+    /// Reference velocity, x,y,z (m/s) [default: 0,0,0].
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true,
+        requires = "position"
+    )]
+    velocity: Option<String>,
+    /// Orientation reference, degrees (with --orientation-agent).
+    #[arg(
+        long,
+        value_name = "A",
+        allow_hyphen_values = true,
+        requires = "position"
+    )]
+    orientation_deg: Option<f64>,
+    /// The orientation agent's id (with --orientation-deg).
+    #[arg(long, value_name = "ID", requires = "position")]
+    orientation_agent: Option<String>,
+    /// A TOML file of [[waypoints]] {t_s, q, p}: published one by one as
+    /// their times come; the command exits after the last.
+    #[arg(long, value_name = "FILE", conflicts_with = "position")]
+    waypoints: Option<PathBuf>,
+}
+
+#[derive(Debug, Subcommand)]
+enum ObstacleAction {
+    /// Add (or move) a sphere.
+    AddSphere {
+        /// Obstacle id.
+        #[arg(long)]
+        id: String,
+        /// Centre x,y,z (m).
+        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+        centre: String,
+        /// Radius (m).
+        #[arg(long, allow_hyphen_values = true)]
+        radius: f64,
+    },
+    /// Add (or move) a wall (an infinite plane).
+    AddWall {
+        /// Obstacle id.
+        #[arg(long)]
+        id: String,
+        /// A point on the plane, x,y,z (m).
+        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+        point: String,
+        /// The plane's normal, x,y,z.
+        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+        normal: String,
+    },
+    /// Remove one obstacle.
+    Remove {
+        /// Obstacle id.
+        #[arg(long)]
+        id: String,
+    },
+    /// Replace the set with a TOML file of [[obstacles]].
+    Load {
+        /// The file.
+        file: PathBuf,
+    },
+    /// Remove every obstacle.
+    Clear,
+}
+
+fn now() -> (u64, u64) {
+    let d = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    (
+        u64::try_from(d.as_nanos()).unwrap_or(u64::MAX),
+        u64::try_from(d.as_millis()).unwrap_or(u64::MAX),
+    )
+}
+
+/// A header stamped now, with a seq above `previous`.
+fn header(sender: &AgentId, previous: Option<u64>) -> Header {
+    let (nanos, millis) = now();
+    Header::new(
+        sender.clone(),
+        mission::next_seq(previous, millis),
+        Stamp::UnixNanos(nanos),
+    )
+}
+
+async fn put<M: Message>(session: &zenoh::Session, key: &str, message: &M) -> Result<()> {
+    let bytes = encode(message).with_context(|| format!("encoding the sample for {key}"))?;
+    session
+        .put(key, bytes)
+        .congestion_control(CongestionControl::Block)
+        .await
+        .map_err(|e| anyhow::anyhow!("publishing on {key}: {e}"))?;
+    tracing::info!(key, ?message, "published");
+    Ok(())
+}
+
+/// The fleet's current obstacle set, from the agents' replicas: the reply
+/// with the highest (stamp, seq), or `None` when nobody answered.
+async fn current_obstacles(session: &zenoh::Session, key: &str) -> Result<Option<Obstacles>> {
+    let replies = session
+        .get(key)
+        .timeout(GET_TIMEOUT)
+        .await
+        .map_err(|e| anyhow::anyhow!("querying {key}: {e}"))?;
+    let mut sets = Vec::new();
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(sample) => match decode::<Obstacles>(&sample.payload().to_bytes()) {
+                Ok(set) => sets.push(set),
+                Err(e) => tracing::warn!(key, "ignoring a malformed reply: {e}"),
+            },
+            Err(e) => tracing::warn!(key, "error reply: {e:?}"),
+        }
+    }
+    let found = mission::latest_obstacles(sets);
+    if found.is_none() {
+        tracing::warn!(key, "no agent answered; editing an empty set");
+    }
+    Ok(found)
+}
+
+async fn run(cli: Cli) -> Result<()> {
+    let sender = mission::sender_id(&cli.sender)?;
+    let fleet = FleetName::new(cli.fleet.as_str()).map_err(|e| anyhow::anyhow!("--fleet: {e}"))?;
+    let keys = Keys::new(&fleet);
+
+    // Validate every argument and file before touching the network.
+    enum Plan {
+        Goal(GoalSpec),
+        Waypoints(WaypointPlan),
+        Edit(
+            Box<
+                dyn FnOnce(
+                    Vec<flockmesh_schemas::Obstacle>,
+                ) -> Result<Vec<flockmesh_schemas::Obstacle>>,
+            >,
+        ),
+        Replace(Vec<flockmesh_schemas::Obstacle>),
+        Estop(bool, String),
+    }
+    let plan = match cli.command {
+        Command::Goal(g) => match (g.position, g.waypoints) {
+            (Some(position), _) => Plan::Goal(GoalSpec::parse(
+                &position,
+                g.velocity.as_deref(),
+                g.orientation_deg,
+                g.orientation_agent.as_deref(),
+            )?),
+            (None, Some(file)) => {
+                Plan::Waypoints(WaypointPlan::new(mission::load_waypoints(&file)?))
+            }
+            (None, None) => anyhow::bail!("goal: give --position or --waypoints"),
+        },
+        Command::Obstacles { action } => match action {
+            ObstacleAction::AddSphere { id, centre, radius } => {
+                let o = mission::sphere(&id, &centre, radius)?;
+                Plan::Edit(Box::new(move |set| Ok(mission::add_obstacle(set, o))))
+            }
+            ObstacleAction::AddWall { id, point, normal } => {
+                let o = mission::wall(&id, &point, &normal)?;
+                Plan::Edit(Box::new(move |set| Ok(mission::add_obstacle(set, o))))
+            }
+            ObstacleAction::Remove { id } => {
+                let id = flockmesh_schemas::ObstacleId::new(id.as_str())
+                    .map_err(|e| anyhow::anyhow!("--id: {e}"))?;
+                Plan::Edit(Box::new(move |set| {
+                    Ok(mission::remove_obstacle(set, id.as_str())?)
+                }))
+            }
+            ObstacleAction::Load { file } => Plan::Replace(mission::load_obstacles(&file)?),
+            ObstacleAction::Clear => Plan::Replace(Vec::new()),
+        },
+        Command::Estop { reason } => {
+            if reason.len() > flockmesh_schemas::limits::MAX_STRING_BYTES {
+                anyhow::bail!(
+                    "--reason: {} bytes, at most {} allowed",
+                    reason.len(),
+                    flockmesh_schemas::limits::MAX_STRING_BYTES
+                );
+            }
+            Plan::Estop(true, reason)
+        }
+        Command::Clear => Plan::Estop(false, String::new()),
+    };
+
+    let session = cli.zenoh.open().await?;
+    match plan {
+        Plan::Goal(spec) => {
+            put(&session, &keys.goal(), &spec.to_goal(header(&sender, None))).await?
+        }
+        Plan::Waypoints(mut plan) => {
+            let start = Instant::now();
+            let mut last_seq = None;
+            while let Some(at) = plan.next_at() {
+                let wait = Duration::from_secs_f64(at).saturating_sub(start.elapsed());
+                tokio::time::sleep(wait).await;
+                for w in plan.due(start.elapsed().as_secs_f64()) {
+                    let h = header(&sender, last_seq);
+                    last_seq = Some(h.seq);
+                    put(&session, &keys.goal(), &mission::waypoint_goal(h, &w)).await?;
+                }
+            }
+        }
+        Plan::Edit(edit) => {
+            let key = keys.obstacles();
+            let current = current_obstacles(&session, &key).await?;
+            let previous = current.as_ref().map(|o| o.header.seq);
+            let set = edit(current.map(|o| o.obstacles).unwrap_or_default())?;
+            let msg = mission::obstacles_message(header(&sender, previous), set);
+            put(&session, &key, &msg).await?;
+        }
+        Plan::Replace(set) => {
+            let msg = mission::obstacles_message(header(&sender, None), set);
+            put(&session, &keys.obstacles(), &msg).await?;
+        }
+        Plan::Estop(engaged, reason) => {
+            let msg = mission::estop_message(header(&sender, None), engaged, &reason);
+            put(&session, &keys.estop(), &msg).await?;
+        }
+    }
+    tokio::time::sleep(FLUSH_WAIT).await;
+    session
+        .close()
+        .await
+        .map_err(|e| anyhow::anyhow!("closing the Zenoh session: {e}"))?;
+    Ok(())
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("error: starting the async runtime: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run(cli)) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

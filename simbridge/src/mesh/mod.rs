@@ -1,0 +1,850 @@
+//! Mesh runs: the fleet's control steps run in real `flockmesh-agent`
+//! processes talking Zenoh; the simbridge keeps the plants, the
+//! measurements, the goal/obstacle schedule and the clustering (the same
+//! [`Simulation`] as the pure runner: only "who computes the commands"
+//! differs) and writes the same run folder with the same writers.
+//!
+//! - [`MeshMode::Lockstep`]: per tick, one session publishes goal /
+//!   obstacles / assignment (when they change), every robot's measured
+//!   state, then `sim/clock`; it waits for every roster agent's telemetry
+//!   and command of that tick (timeout: a `tick_timeout` event, missing
+//!   commands count as zero velocity). Deterministic: the trajectory equals
+//!   the pure run's.
+//! - [`MeshMode::Realtime`]: the plants advance on the wall clock every
+//!   `dt`; agents run their own timers; the latest command is applied.
+//!
+//! The launcher ([`run_mesh`]) opens a router session on a free loopback
+//! port, writes `<run>/agents/<id>.toml`, spawns one agent per robot
+//! (`<run>/logs/<id>.log`, pids in `<run>/logs/pids`), waits for every
+//! `alive/<id>` token, runs, and stops every child (see [`children`]);
+//! SIGINT / SIGTERM to the launcher end the run through the same path.
+//! Scenario `[[faults]]` are injected at their tick and logged as events,
+//! with what followed (agent left / rejoined the roster, tick timeouts).
+
+pub mod agent_file;
+pub mod children;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context, Result};
+use flockmesh_schemas::{
+    encode, Assignment, ClusterMsg, Estop, Goal as WireGoal, Header, Keys,
+    Obstacle as WireObstacle, Obstacles as WireObstacles, OrientationRef as WireOrientation,
+    RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock, Stamp, Telemetry, Topic,
+};
+use flockmesh_schemas::{parse_key, AgentId, FleetName, ObstacleId};
+use nix::sys::signal::Signal;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tokio::sync::mpsc;
+use zenoh::qos::CongestionControl;
+use zenoh::sample::SampleKind;
+use zenoh::Session;
+
+use self::agent_file::{AgentTimeouts, Timing};
+use self::children::{AgentCommand, Children};
+use crate::runner::{
+    AgentOutput, EventKind, Recorder, RunOptions, RunSummary, Simulation, TickPlan,
+};
+use crate::scenario::{AgentKind, FaultAction, FaultKey, ObstacleGeometry, Scenario, Vec3};
+
+/// The sender id of everything the simbridge publishes.
+pub const SIMBRIDGE_ID: &str = "simbridge";
+/// The fleet name mesh runs use.
+pub const FLEET: &str = "default";
+/// Mixed into the scenario seed for garbage payloads.
+const GARBAGE_SEED_SALT: u64 = 0x6761_7262_6167_6521; // "garbage!"
+
+/// Lockstep or realtime.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MeshMode {
+    /// Deterministic, one tick at a time.
+    Lockstep,
+    /// On the wall clock.
+    Realtime,
+}
+
+/// Who starts the agents.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Agents {
+    /// Spawn `flockmesh-agent` (this binary, or the path given).
+    Spawn {
+        /// The agent binary.
+        binary: PathBuf,
+    },
+    /// Spawn nothing; wait for the scenario's ids to appear.
+    External,
+}
+
+/// Options of [`run_mesh`].
+#[derive(Clone, Debug)]
+pub struct MeshOptions {
+    /// Run folder and progress.
+    pub run: RunOptions,
+    /// Lockstep or realtime.
+    pub mode: MeshMode,
+    /// Spawned or external agents.
+    pub agents: Agents,
+    /// Peer mode for everyone (explicit loopback endpoints) instead of a
+    /// router with client agents.
+    pub peer: bool,
+    /// The simbridge's listen endpoint; default `tcp/127.0.0.1:<free>`.
+    pub listen: Option<String>,
+    /// How long to wait for every `alive/<id>` token.
+    pub ready_timeout: Duration,
+    /// Lockstep: how long to wait for one tick's commands.
+    pub tick_timeout: Duration,
+    /// SIGINT → SIGKILL grace period for children.
+    pub grace: Duration,
+}
+
+impl MeshOptions {
+    /// Defaults: 30 s to get ready, 5 s per tick, 2 s grace, router mode.
+    pub fn new(run: RunOptions, mode: MeshMode, agents: Agents) -> Self {
+        MeshOptions {
+            run,
+            mode,
+            agents,
+            peer: false,
+            listen: None,
+            ready_timeout: Duration::from_secs(30),
+            tick_timeout: Duration::from_secs(5),
+            grace: Duration::from_secs(2),
+        }
+    }
+}
+
+/// A free TCP port on 127.0.0.1 (bound, read, released).
+pub fn free_port() -> Result<u16> {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").context("cannot bind a loopback port")?;
+    Ok(l.local_addr()?.port())
+}
+
+/// The agent binary next to the current executable (`flockmesh-agent`),
+/// also looking one folder up (test executables live in `deps/`).
+pub fn default_agent_binary() -> Result<PathBuf> {
+    let exe = std::env::current_exe().context("cannot locate the current executable")?;
+    let mut dir = exe.parent().map(Path::to_path_buf);
+    for _ in 0..2 {
+        let Some(d) = dir else { break };
+        let candidate = d.join("flockmesh-agent");
+        if candidate.is_file() {
+            return Ok(candidate);
+        }
+        dir = d.parent().map(Path::to_path_buf);
+    }
+    bail!(
+        "flockmesh-agent not found next to {} (build it with `cargo build --workspace --bins`, \
+         or pass --agent-bin PATH)",
+        exe.display()
+    )
+}
+
+/// What the Zenoh callbacks hand to the run loop (never blocking).
+#[derive(Debug)]
+enum Inbound {
+    Cmd(String, RobotCmd),
+    Telemetry(String, Telemetry),
+    Alive(String, bool),
+}
+
+fn id(s: &str) -> Result<AgentId> {
+    AgentId::new(s).map_err(|e| anyhow!("{s:?}: {e}"))
+}
+
+fn arr(v: &Vec3) -> [f64; 3] {
+    [v[0], v[1], v[2]]
+}
+
+fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> anyhow::Error + '_ {
+    move |e| anyhow!("{what}: {e}")
+}
+
+/// Runs `scenario` on the mesh and writes its run folder.
+pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
+    let scenario = match options.run.duration_s {
+        Some(d) => scenario.clone().with_duration(d)?,
+        None => scenario.clone(),
+    };
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("cannot start the tokio runtime")?;
+    runtime.block_on(run_async(&scenario, options))
+}
+
+async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
+    let started = Instant::now();
+    let out = &options.run.out_dir;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let pid_log = logs.join("pids");
+    let _ = std::fs::remove_file(&pid_log);
+
+    let listen = match &options.listen {
+        Some(ep) => ep.clone(),
+        None => format!("tcp/127.0.0.1:{}", free_port()?),
+    };
+    let zargs = flockmesh_coordinator::net::ZenohArgs {
+        config: None,
+        mode: Some(if options.peer {
+            flockmesh_coordinator::net::SessionMode::Peer
+        } else {
+            flockmesh_coordinator::net::SessionMode::Router
+        }),
+        connect: Vec::new(),
+        listen: vec![listen.clone()],
+        no_multicast_scouting: true,
+    };
+    let session = zargs.open().await?;
+    eprintln!("simbridge: listening on {listen}");
+    let fleet = FleetName::new(FLEET).map_err(|e| anyhow!("{e}"))?;
+    let keys = Keys::new(&fleet);
+    let (tx, mut rx) = mpsc::unbounded_channel::<Inbound>();
+
+    // Subscriptions first, so nothing an agent says is missed.
+    let tx_cmd = tx.clone();
+    let _cmd_sub = session
+        .declare_subscriber(keys.all_robot_cmds())
+        .callback(move |sample| {
+            let Ok(parsed) = parse_key(sample.key_expr().as_str()) else {
+                return;
+            };
+            if let Topic::RobotCmd { id } = parsed.topic {
+                if let Ok(cmd) = flockmesh_schemas::decode::<RobotCmd>(&sample.payload().to_bytes())
+                {
+                    let _ = tx_cmd.send(Inbound::Cmd(id.into_string(), cmd));
+                }
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to commands"))?;
+    let tx_tel = tx.clone();
+    let _tel_sub = session
+        .declare_subscriber(keys.all_telemetry())
+        .callback(move |sample| {
+            let Ok(parsed) = parse_key(sample.key_expr().as_str()) else {
+                return;
+            };
+            if let Topic::Telemetry { id } = parsed.topic {
+                if let Ok(t) = flockmesh_schemas::decode::<Telemetry>(&sample.payload().to_bytes())
+                {
+                    let _ = tx_tel.send(Inbound::Telemetry(id.into_string(), t));
+                }
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to telemetry"))?;
+    let tx_alive = tx.clone();
+    let _alive_sub = session
+        .liveliness()
+        .declare_subscriber(keys.all_alive())
+        .history(true)
+        .callback(move |sample| {
+            let Ok(parsed) = parse_key(sample.key_expr().as_str()) else {
+                return;
+            };
+            if let Topic::Alive { id } = parsed.topic {
+                let alive = sample.kind() == SampleKind::Put;
+                let _ = tx_alive.send(Inbound::Alive(id.into_string(), alive));
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to liveliness"))?;
+    drop(tx);
+
+    // Agents.
+    let timing = match options.mode {
+        MeshMode::Lockstep => Timing::Lockstep,
+        MeshMode::Realtime => Timing::Realtime,
+    };
+    let mut timeouts = AgentTimeouts {
+        lockstep_timeout_s: options.tick_timeout.as_secs_f64(),
+        ..AgentTimeouts::default()
+    };
+    timeouts.stop_after_s = timeouts.stop_after_s.max(timeouts.hold_after_s);
+    let files = agent_file::write_all(&out.join("agents"), scenario, FLEET, timing, &timeouts)?;
+    let mut children = Children::new(options.grace, pid_log);
+    if let Agents::Spawn { binary } = &options.agents {
+        for (agent, file) in &files {
+            let mut args = vec!["run".to_string(), file.display().to_string()];
+            if options.peer {
+                args.extend([
+                    "--mode".into(),
+                    "peer".into(),
+                    "--listen".into(),
+                    format!("tcp/127.0.0.1:{}", free_port()?),
+                ]);
+            } else {
+                args.extend(["--mode".into(), "client".into()]);
+            }
+            args.extend([
+                "--connect".into(),
+                listen.clone(),
+                "--no-multicast-scouting".into(),
+            ]);
+            children.spawn(
+                agent,
+                AgentCommand {
+                    program: binary.clone(),
+                    args,
+                    log: logs.join(format!("{agent}.log")),
+                },
+            )?;
+        }
+    }
+
+    let mut signals = Signals::new()?;
+    let expected: BTreeSet<String> = scenario.agents().iter().map(|a| a.id.clone()).collect();
+    let mut alive = BTreeSet::new();
+    let deadline = tokio::time::Instant::now() + options.ready_timeout;
+    while !expected.is_subset(&alive) {
+        tokio::select! {
+            msg = rx.recv() => match msg {
+                Some(Inbound::Alive(id, true)) => { alive.insert(id); }
+                Some(Inbound::Alive(id, false)) => { alive.remove(&id); }
+                Some(_) => {}
+                None => bail!("the Zenoh session closed"),
+            },
+            _ = tokio::time::sleep_until(deadline) => {
+                let missing: Vec<&String> = expected.difference(&alive).collect();
+                let hint = match &options.agents {
+                    Agents::Spawn { .. } => format!(
+                        "; see {}",
+                        missing
+                            .iter()
+                            .filter_map(|m| children.log_of(m))
+                            .map(|p| p.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                    Agents::External => format!(" (connect them to {listen})"),
+                };
+                bail!(
+                    "agents not alive after {:.1} s: {}{hint}",
+                    options.ready_timeout.as_secs_f64(),
+                    missing.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                );
+            }
+            sig = signals.recv() => bail!("interrupted by {sig} while waiting for the agents"),
+            // Wake up now and then to notice an agent that exited.
+            _ = tokio::time::sleep(Duration::from_millis(200)) => {}
+        }
+        if let Some((agent, status)) = children.exited().into_iter().next() {
+            bail!(
+                "agent {agent} exited before it was ready ({status}); see {}",
+                logs.join(format!("{agent}.log")).display()
+            );
+        }
+    }
+    // Declarations take a moment to reach the agents' side.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+
+    let mut bridge = Bridge::new(&session, &keys, scenario)?;
+    let mut sim = Simulation::new(scenario)?;
+    let mut recorder = Recorder::create(scenario, &options.run, &sim, started)?;
+    let mut roster: BTreeSet<String> = expected.clone();
+    let mut faults = Faults::new(scenario);
+    let dt = Duration::from_secs_f64(scenario.dt_s());
+    let mut interval = tokio::time::interval(dt);
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut latest: BTreeMap<String, AgentOutput> = BTreeMap::new();
+    let mut latest_tel: BTreeMap<String, Telemetry> = BTreeMap::new();
+
+    let result: Result<()> = async {
+        while !sim.is_finished() {
+            let tick = sim.tick();
+            faults
+                .fire(tick, &mut sim, &mut children, &mut bridge)
+                .await?;
+            // Roster changes since the last tick (alive tokens).
+            while let Ok(msg) = rx.try_recv() {
+                handle_between_ticks(msg, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+            }
+            let plan = sim.begin_tick()?;
+            bridge.publish_tick(&sim, &plan, options.mode).await?;
+            let outputs = match options.mode {
+                MeshMode::Lockstep => {
+                    bridge.publish_clock(&plan, &roster).await?;
+                    let (outputs, missing) = tokio::select! {
+                        r = collect_tick(&mut rx, &plan, &mut roster, options.tick_timeout, &mut sim, &expected) => r?,
+                        sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
+                    };
+                    if !missing.is_empty() {
+                        sim.push_external_event(EventKind::TickTimeout { missing });
+                    }
+                    ordered_outputs(scenario, outputs)
+                }
+                MeshMode::Realtime => {
+                    tokio::select! {
+                        _ = interval.tick() => {}
+                        sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
+                    }
+                    while let Ok(msg) = rx.try_recv() {
+                        match msg {
+                            Inbound::Telemetry(id, t) => { latest_tel.insert(id, t); }
+                            Inbound::Cmd(id, cmd) => {
+                                let out = output_of(&cmd, latest_tel.get(&id));
+                                latest.insert(id, out);
+                            }
+                            other => handle_between_ticks(other, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel),
+                        }
+                    }
+                    ordered_outputs(scenario, latest.clone())
+                }
+            };
+            let rec = sim.end_tick(plan, outputs);
+            recorder.record(scenario, rec, sim.tick())?;
+            for (agent, status) in children.exited() {
+                tracing::warn!(agent = %agent, status = %status, "agent process exited");
+            }
+        }
+        Ok(())
+    }
+    .await;
+    children.shutdown();
+    drop(bridge);
+    let _ = session.close().await;
+    result?;
+    Ok(recorder.finish(scenario, sim)?)
+}
+
+fn handle_between_ticks(
+    msg: Inbound,
+    roster: &mut BTreeSet<String>,
+    expected: &BTreeSet<String>,
+    sim: &mut Simulation,
+    latest: &mut BTreeMap<String, AgentOutput>,
+    latest_tel: &mut BTreeMap<String, Telemetry>,
+) {
+    match msg {
+        Inbound::Alive(id, true) => {
+            if expected.contains(&id) && roster.insert(id.clone()) {
+                sim.push_external_event(EventKind::AgentJoined { id });
+            }
+        }
+        Inbound::Alive(id, false) => {
+            if roster.remove(&id) {
+                latest.remove(&id);
+                latest_tel.remove(&id);
+                sim.push_external_event(EventKind::AgentLeft { id });
+            }
+        }
+        Inbound::Cmd(..) | Inbound::Telemetry(..) => {}
+    }
+}
+
+/// One output per agent in id order; absent agents hold.
+fn ordered_outputs(
+    scenario: &Scenario,
+    mut outputs: BTreeMap<String, AgentOutput>,
+) -> Vec<AgentOutput> {
+    scenario
+        .agents()
+        .iter()
+        .map(|a| outputs.remove(&a.id).unwrap_or_else(AgentOutput::hold))
+        .collect()
+}
+
+/// The record of one agent's command and (if it arrived) its telemetry.
+fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>) -> AgentOutput {
+    let world_velocity = match &cmd.setpoint {
+        Setpoint::Velocity { world, .. } => Vec3::new(world[0], world[1], world[2]),
+        // The simulated plants take a world velocity; a wheel-speed command
+        // has no yaw to convert with here, so it holds.
+        Setpoint::WheelSpeeds { .. } => Vec3::zeros(),
+    };
+    match telemetry {
+        Some(t) => AgentOutput {
+            terms: terms_of(t),
+            u: Vec3::new(t.u[0], t.u[1], t.u[2]),
+            world_velocity,
+            neighbours: t
+                .neighbours
+                .iter()
+                .map(|n| n.as_str().to_string())
+                .collect(),
+        },
+        None => AgentOutput {
+            world_velocity,
+            ..AgentOutput::hold()
+        },
+    }
+}
+
+/// Lockstep: waits for the telemetry and command of `plan.tick` from every
+/// roster id; returns the outputs and the ids still missing at timeout.
+async fn collect_tick(
+    rx: &mut mpsc::UnboundedReceiver<Inbound>,
+    plan: &TickPlan,
+    roster: &mut BTreeSet<String>,
+    timeout: Duration,
+    sim: &mut Simulation<'_>,
+    expected: &BTreeSet<String>,
+) -> Result<(BTreeMap<String, AgentOutput>, Vec<String>)> {
+    let mut waiting: BTreeSet<String> = roster.clone();
+    let mut telemetry: BTreeMap<String, Telemetry> = BTreeMap::new();
+    let mut outputs = BTreeMap::new();
+    let mut changes = Vec::new();
+    let deadline = tokio::time::Instant::now() + timeout;
+    let stamp = Stamp::Tick(plan.tick);
+    while !waiting.is_empty() {
+        let msg = tokio::select! {
+            m = rx.recv() => m,
+            _ = tokio::time::sleep_until(deadline) => break,
+        };
+        match msg {
+            None => bail!("the Zenoh session closed"),
+            Some(Inbound::Telemetry(id, t)) if t.header.stamp == stamp => {
+                telemetry.insert(id, t);
+            }
+            Some(Inbound::Cmd(id, cmd)) if cmd.tick == plan.tick && waiting.contains(&id) => {
+                outputs.insert(id.clone(), output_of(&cmd, telemetry.get(&id)));
+                waiting.remove(&id);
+            }
+            Some(Inbound::Alive(id, up)) => {
+                // Gone mid-tick: stop waiting for it.
+                if !up {
+                    waiting.remove(&id);
+                }
+                changes.push((id, up));
+            }
+            Some(_) => {}
+        }
+    }
+    let missing: Vec<String> = waiting.into_iter().collect();
+    // This tick's roster is already on the wire: the changes apply from the
+    // next tick on, in arrival order.
+    let (mut none, mut none_tel) = (BTreeMap::new(), BTreeMap::new());
+    for (id, up) in changes {
+        handle_between_ticks(
+            Inbound::Alive(id, up),
+            roster,
+            expected,
+            sim,
+            &mut none,
+            &mut none_tel,
+        );
+    }
+    Ok((outputs, missing))
+}
+
+/// The law's terms as a telemetry sample carries them.
+fn terms_of(t: &Telemetry) -> flockmesh_agent::law::Terms {
+    let v = |a: &[f64; 3]| Vec3::new(a[0], a[1], a[2]);
+    flockmesh_agent::law::Terms {
+        grad: v(&t.grad),
+        cons: v(&t.cons),
+        int: v(&t.int),
+        beta: v(&t.beta),
+        gamma: v(&t.gamma),
+        delta: v(&t.delta),
+        total: v(&t.total),
+    }
+}
+
+/// SIGINT and SIGTERM to the launcher, as a future the run loop selects on.
+struct Signals {
+    int: tokio::signal::unix::Signal,
+    term: tokio::signal::unix::Signal,
+}
+
+impl Signals {
+    fn new() -> Result<Self> {
+        use tokio::signal::unix::{signal, SignalKind};
+        Ok(Signals {
+            int: signal(SignalKind::interrupt()).context("cannot handle SIGINT")?,
+            term: signal(SignalKind::terminate()).context("cannot handle SIGTERM")?,
+        })
+    }
+
+    async fn recv(&mut self) -> &'static str {
+        tokio::select! {
+            _ = self.int.recv() => "SIGINT",
+            _ = self.term.recv() => "SIGTERM",
+        }
+    }
+}
+
+fn now_nanos() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// The simbridge's publishing side: one session, every put blocking on
+/// congestion, in the protocol's order.
+struct Bridge<'a> {
+    session: &'a Session,
+    keys: &'a Keys,
+    scenario: &'a Scenario,
+    me: AgentId,
+    ids: Vec<AgentId>,
+    obstacle_ids: Vec<ObstacleId>,
+    last_goal: Option<Option<crate::scenario::GoalPoint>>,
+    last_obstacles: Option<Vec<ObstacleGeometry>>,
+    seq: u64,
+}
+
+impl std::fmt::Debug for Bridge<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bridge")
+            .field("seq", &self.seq)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> Bridge<'a> {
+    fn new(session: &'a Session, keys: &'a Keys, scenario: &'a Scenario) -> Result<Self> {
+        Ok(Bridge {
+            session,
+            keys,
+            scenario,
+            me: id(SIMBRIDGE_ID)?,
+            ids: scenario
+                .agents()
+                .iter()
+                .map(|a| id(&a.id))
+                .collect::<Result<_>>()?,
+            obstacle_ids: scenario
+                .obstacles()
+                .iter()
+                .map(|o| ObstacleId::new(&o.id).map_err(|e| anyhow!("obstacle {:?}: {e}", o.id)))
+                .collect::<Result<_>>()?,
+            last_goal: None,
+            last_obstacles: None,
+            seq: 0,
+        })
+    }
+
+    fn header(&mut self, stamp: Stamp) -> Header {
+        self.seq += 1;
+        Header::new(self.me.clone(), self.seq, stamp)
+    }
+
+    async fn put_bytes(&self, key: String, bytes: Vec<u8>) -> Result<()> {
+        self.session
+            .put(key.as_str(), bytes)
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow!("publishing on {key}: {e}"))
+    }
+
+    async fn put<M: flockmesh_schemas::Message>(&self, key: String, msg: &M) -> Result<()> {
+        let bytes = encode(msg).map_err(|e| anyhow!("encoding for {key}: {e}"))?;
+        self.put_bytes(key, bytes).await
+    }
+
+    /// Steps 1 and 2 of a lockstep tick (also every realtime tick): goal,
+    /// obstacles and assignment when they change, then every robot's state.
+    async fn publish_tick(
+        &mut self,
+        sim: &Simulation<'_>,
+        plan: &TickPlan,
+        mode: MeshMode,
+    ) -> Result<()> {
+        let stamp = match mode {
+            MeshMode::Lockstep => Stamp::Tick(plan.tick),
+            MeshMode::Realtime => Stamp::UnixNanos(now_nanos()),
+        };
+        let scenario = self.scenario;
+        if self.last_goal.as_ref() != Some(&plan.goal) {
+            if let Some(goal) = &plan.goal {
+                let orientation = scenario
+                    .orientation()
+                    .map(|o| -> Result<WireOrientation> {
+                        Ok(WireOrientation {
+                            reference_rad: o.reference_rad,
+                            agent: id(&o.agent)?,
+                        })
+                    })
+                    .transpose()?;
+                let msg = WireGoal {
+                    header: self.header(stamp),
+                    q_r: arr(&goal.q),
+                    p_r: arr(&goal.p),
+                    waypoints: Vec::new(),
+                    orientation,
+                };
+                self.put(self.keys.goal(), &msg).await?;
+            }
+            self.last_goal = Some(plan.goal);
+        }
+        if self.last_obstacles.as_ref() != Some(&plan.obstacles) {
+            let obstacles = plan
+                .obstacles
+                .iter()
+                .zip(&self.obstacle_ids)
+                .map(|(g, oid)| WireObstacle {
+                    id: oid.clone(),
+                    shape: match g {
+                        ObstacleGeometry::Sphere { centre, radius } => Shape::Sphere {
+                            centre: arr(centre),
+                            radius: *radius,
+                        },
+                        ObstacleGeometry::Wall { point, normal } => Shape::Wall {
+                            point: arr(point),
+                            normal: arr(normal),
+                        },
+                    },
+                    velocity: [0.0; 3],
+                })
+                .collect();
+            let msg = WireObstacles {
+                header: self.header(stamp),
+                obstacles,
+            };
+            self.put(self.keys.obstacles(), &msg).await?;
+            self.last_obstacles = Some(plan.obstacles.clone());
+        }
+        if plan.cluster_update.is_some() {
+            let clusters = plan
+                .clusters
+                .iter()
+                .map(|c| ClusterMsg {
+                    ugv: self.ids[c.ugv].clone(),
+                    centre: c.centre.as_ref().map_or([0.0; 3], arr),
+                    members: c.members.iter().map(|&m| self.ids[m].clone()).collect(),
+                })
+                .collect();
+            let msg = Assignment {
+                header: self.header(stamp),
+                term: 0,
+                leader: self.me.clone(),
+                clusters,
+            };
+            self.put(self.keys.assignment(), &msg).await?;
+        }
+        let infos = sim.agent_infos();
+        for (i, info) in infos.iter().enumerate() {
+            let (q, p) = plan.measured[i];
+            let msg = RobotState {
+                header: self.header(stamp),
+                kind: match info.kind {
+                    AgentKind::Uav => RobotKind::Uav,
+                    AgentKind::Ugv => RobotKind::Ugv,
+                },
+                q: arr(&q),
+                p: arr(&p),
+                yaw_rad: plan.yaw_rad[i],
+                yaw_rate_rad_s: 0.0,
+            };
+            self.put(self.keys.robot_state(&self.ids[i]), &msg).await?;
+        }
+        Ok(())
+    }
+
+    /// Step 3 of a lockstep tick.
+    async fn publish_clock(&mut self, plan: &TickPlan, roster: &BTreeSet<String>) -> Result<()> {
+        let roster = roster.iter().map(|r| id(r)).collect::<Result<Vec<_>>>()?;
+        let msg = SimClock {
+            header: self.header(Stamp::Tick(plan.tick)),
+            tick: plan.tick,
+            dt_s: self.scenario.dt_s(),
+            t_s: plan.t,
+            roster,
+        };
+        self.put(self.keys.sim_clock(), &msg).await
+    }
+
+    async fn estop(&mut self, engaged: bool, tick: u64) -> Result<()> {
+        let msg = Estop {
+            header: self.header(Stamp::Tick(tick)),
+            engaged,
+            reason: if engaged {
+                "scenario fault: estop".into()
+            } else {
+                "scenario fault: clear".into()
+            },
+        };
+        self.put(self.keys.estop(), &msg).await
+    }
+}
+
+/// The scenario's `[[faults]]`, fired at their tick in file order.
+struct Faults {
+    pending: Vec<crate::scenario::FaultSpec>,
+    rng: ChaCha8Rng,
+}
+
+impl Faults {
+    fn new(scenario: &Scenario) -> Self {
+        Faults {
+            pending: scenario.faults().to_vec(),
+            rng: ChaCha8Rng::seed_from_u64(scenario.seed() ^ GARBAGE_SEED_SALT),
+        }
+    }
+
+    async fn fire(
+        &mut self,
+        tick: u64,
+        sim: &mut Simulation<'_>,
+        children: &mut Children,
+        bridge: &mut Bridge<'_>,
+    ) -> Result<()> {
+        let (now, later): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
+            .into_iter()
+            .partition(|f| f.tick <= tick);
+        self.pending = later;
+        for fault in now {
+            let (name, agent, key, count) = match &fault.action {
+                FaultAction::Kill { agent } => {
+                    children.kill_now(agent);
+                    ("kill", Some(agent.clone()), None, None)
+                }
+                FaultAction::Restart { agent } => {
+                    children.restart(agent).with_context(|| {
+                        format!("fault at t = {} s: restart {agent}", fault.t_s)
+                    })?;
+                    ("restart", Some(agent.clone()), None, None)
+                }
+                FaultAction::Pause { agent } => {
+                    children.signal(agent, Signal::SIGSTOP);
+                    ("pause", Some(agent.clone()), None, None)
+                }
+                FaultAction::Resume { agent } => {
+                    children.signal(agent, Signal::SIGCONT);
+                    ("resume", Some(agent.clone()), None, None)
+                }
+                FaultAction::Garbage { agent, key, count } => {
+                    let (wire_key, name) = match (key, agent) {
+                        (FaultKey::Pose, Some(a)) => (bridge.keys.pose(&id(a)?), "pose"),
+                        (FaultKey::Cmd, Some(a)) => (bridge.keys.robot_cmd(&id(a)?), "cmd"),
+                        _ => (bridge.keys.goal(), "goal"),
+                    };
+                    for _ in 0..*count {
+                        let len = self.rng.random_range(1..=64usize);
+                        let bytes: Vec<u8> = (0..len).map(|_| self.rng.random()).collect();
+                        bridge.put_bytes(wire_key.clone(), bytes).await?;
+                    }
+                    (
+                        "garbage",
+                        agent.clone(),
+                        Some(name.to_string()),
+                        Some(*count),
+                    )
+                }
+                FaultAction::Estop => {
+                    bridge.estop(true, tick).await?;
+                    ("estop", None, None, None)
+                }
+                FaultAction::Clear => {
+                    bridge.estop(false, tick).await?;
+                    ("clear", None, None, None)
+                }
+            };
+            sim.push_external_event(EventKind::Fault {
+                fault: name.to_string(),
+                agent,
+                key,
+                count,
+            });
+        }
+        Ok(())
+    }
+}

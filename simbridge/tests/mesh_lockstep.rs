@@ -1,0 +1,203 @@
+//! Mesh runs with the real binaries: `flockmesh-simbridge run --mode
+//! lockstep` spawning one `flockmesh-agent` per robot over loopback Zenoh.
+//!
+//! `cargo test -p flockmesh-simbridge` does not build the agent binary;
+//! these tests look for it in the same target folder and fail with the
+//! command to run when it is missing (CI builds the bins first).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn simbridge() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_flockmesh-simbridge"))
+}
+
+/// `flockmesh-agent` next to the simbridge binary (same profile folder).
+fn agent_bin() -> PathBuf {
+    let dir = simbridge()
+        .parent()
+        .expect("the binary has a folder")
+        .to_path_buf();
+    let agent = dir.join("flockmesh-agent");
+    assert!(
+        agent.is_file(),
+        "{} is missing: run `cargo build --workspace --bins` first (cargo test -p \
+         flockmesh-simbridge does not build other crates' binaries)",
+        agent.display()
+    );
+    agent
+}
+
+fn scenario() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/demo-quick.toml")
+}
+
+fn run(mode: &str, out: &Path, duration: &str) {
+    let mut cmd = Command::new(simbridge());
+    cmd.arg("run")
+        .arg(scenario())
+        .args(["--mode", mode, "--no-plots", "--duration", duration])
+        .arg("--out")
+        .arg(out);
+    if mode != "pure" {
+        cmd.arg("--agent-bin").arg(agent_bin());
+    }
+    let output = cmd.output().expect("run the simbridge");
+    assert!(
+        output.status.success(),
+        "{mode} run failed: {}\n{}",
+        String::from_utf8_lossy(&output.stderr),
+        String::from_utf8_lossy(&output.stdout)
+    );
+}
+
+fn trajectory(dir: &Path) -> String {
+    std::fs::read_to_string(dir.join("trajectory.csv")).expect("trajectory.csv")
+}
+
+#[test]
+fn lockstep_is_reproducible_and_equals_pure() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (a, b, pure) = (
+        dir.path().join("a"),
+        dir.path().join("b"),
+        dir.path().join("p"),
+    );
+    run("lockstep", &a, "1.0");
+    run("lockstep", &b, "1.0");
+    run("pure", &pure, "1.0");
+    let (ta, tb, tp) = (trajectory(&a), trajectory(&b), trajectory(&pure));
+    // 50 ticks x 4 agents + the header.
+    assert_eq!(ta.lines().count(), 201);
+    assert_eq!(ta, tb, "two lockstep runs differ");
+    if ta != tp {
+        let first = ta
+            .lines()
+            .zip(tp.lines())
+            .find(|(x, y)| x != y)
+            .map(|(x, y)| format!("mesh: {x}\npure: {y}"));
+        panic!("lockstep differs from pure at the first differing row:\n{first:?}");
+    }
+    // The launcher wrote one agent config per robot.
+    for id in ["uav1", "uav2", "uav3", "ugv1"] {
+        assert!(
+            a.join("agents").join(format!("{id}.toml")).is_file(),
+            "{id}.toml"
+        );
+        assert!(
+            a.join("logs").join(format!("{id}.log")).is_file(),
+            "{id}.log"
+        );
+    }
+}
+
+fn process_alive(pid: i32) -> bool {
+    // A zombie (exited, not yet reaped by anyone) is not running.
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit_once(')')
+            .is_some_and(|(_, rest)| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+#[test]
+fn sigint_leaves_no_agent_behind() {
+    let agent = agent_bin();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let mut child = Command::new(simbridge())
+        .arg("run")
+        .arg(scenario())
+        .args(["--mode", "lockstep", "--no-plots", "--duration", "60"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--agent-bin")
+        .arg(&agent)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn the simbridge");
+    let pids_file = out.join("logs").join("pids");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let pids: Vec<i32> = loop {
+        let pids: Vec<i32> = std::fs::read_to_string(&pids_file)
+            .unwrap_or_default()
+            .lines()
+            .filter_map(|l| l.split_whitespace().nth(1)?.parse().ok())
+            .collect();
+        if pids.len() == 4 {
+            break pids;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the launcher did not spawn 4 agents"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    // Let the run get going, then interrupt it.
+    std::thread::sleep(Duration::from_millis(1500));
+    let launcher = i32::try_from(child.id()).expect("pid fits");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(launcher),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .expect("signal the launcher");
+    let status = child.wait().expect("wait for the launcher");
+    assert!(!status.success(), "an interrupted run reports failure");
+    for pid in pids {
+        assert!(!process_alive(pid), "agent pid {pid} outlived the launcher");
+    }
+}
+
+#[test]
+fn kill_and_restart_leave_and_rejoin_the_roster() {
+    let agent = agent_bin();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let base = std::fs::read_to_string(scenario()).expect("demo-quick");
+    let file = dir.path().join("faults.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "{base}\n[[faults]]\nt_s = 0.4\nkind = \"garbage\"\nagent = \"uav2\"\nkey = \"pose\"\n\
+             count = 50\n\n[[faults]]\nt_s = 0.5\nkind = \"kill\"\nagent = \"uav3\"\n\n\
+             [[faults]]\nt_s = 1.0\nkind = \"restart\"\nagent = \"uav3\"\n"
+        ),
+    )
+    .expect("write the scenario");
+    let out = dir.path().join("run");
+    let output = Command::new(simbridge())
+        .arg("run")
+        .arg(&file)
+        .args(["--mode", "lockstep", "--no-plots", "--duration", "4"])
+        .args(["--tick-timeout", "1"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--agent-bin")
+        .arg(&agent)
+        .output()
+        .expect("run");
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let events = std::fs::read_to_string(out.join("events.jsonl")).expect("events");
+    let kinds: Vec<serde_json::Value> = events
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect();
+    let has = |kind: &str, key: &str, value: &str| {
+        kinds.iter().any(|e| e["kind"] == kind && e[key] == value)
+    };
+    assert!(has("fault", "fault", "garbage"), "{events}");
+    assert!(has("fault", "fault", "kill"), "{events}");
+    assert!(has("agent_left", "id", "uav3"), "{events}");
+    assert!(has("fault", "fault", "restart"), "{events}");
+    assert!(has("agent_joined", "id", "uav3"), "{events}");
+    // The kill is at tick 25: uav3 is gone from then on, so the run has
+    // at least one tick where it left, and one pid line per spawn (4 + 1).
+    let pids = std::fs::read_to_string(out.join("logs").join("pids")).expect("pids");
+    assert_eq!(pids.lines().count(), 5, "{pids}");
+}
