@@ -10,8 +10,8 @@
 //! Per step the agent publishes Telemetry, then RobotCmd (the simbridge
 //! holds the terms when the command arrives). The failsafe
 //! [`Supervisor`] decides whether the step's command or a hold/stop command
-//! goes out. See `/tmp/flock-mesh-contract.md` (the mesh protocol) and the
-//! agent README for the keys and the lockstep steps a–d.
+//! goes out. ARCHITECTURE.md describes the lockstep protocol; the agent
+//! README lists the keys and the lockstep steps a–d.
 
 pub mod buffer;
 pub mod driver;
