@@ -44,6 +44,11 @@ struct RunArgs {
     overrides: Overrides,
     #[command(flatten)]
     zenoh: ZenohArgs,
+    /// Exit (as on SIGTERM) when the process PID exits, even if it is
+    /// SIGKILLed. The simbridge launcher passes its own pid, so no agent
+    /// outlives a launcher. Linux only.
+    #[arg(long, value_name = "PID")]
+    parent_pid: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -97,7 +102,28 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .context("starting the tokio runtime")
 }
 
+/// Asks the kernel for SIGTERM when our parent dies, then checks that the
+/// parent is still `pid` (it may have died before the request was made).
+#[cfg(target_os = "linux")]
+fn exit_with_parent(pid: u32) -> anyhow::Result<()> {
+    nix::sys::prctl::set_pdeathsig(nix::sys::signal::Signal::SIGTERM)
+        .context("--parent-pid: prctl(PR_SET_PDEATHSIG) failed")?;
+    let parent = nix::unistd::getppid().as_raw();
+    if u32::try_from(parent).ok() != Some(pid) {
+        anyhow::bail!("--parent-pid {pid}: the parent is already gone (our parent is now {parent})");
+    }
+    Ok(())
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exit_with_parent(pid: u32) -> anyhow::Result<()> {
+    anyhow::bail!("--parent-pid {pid}: only supported on Linux")
+}
+
 fn run_agent(args: &RunArgs) -> anyhow::Result<()> {
+    if let Some(pid) = args.parent_pid {
+        exit_with_parent(pid)?;
+    }
     let config = AgentConfig::load(&args.file, &args.overrides)?;
     let report = runtime()?.block_on(mesh::run(config, &args.zenoh, shutdown_signal()))?;
     tracing::info!(?report, "finished");

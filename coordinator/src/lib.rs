@@ -5,11 +5,16 @@
 //! does not flip-flop). It is a pure state machine: positions and the time
 //! are handed in, assignments come out; no clock, no IO, a seeded RNG.
 //!
+//! [`election`] decides which candidate (a UGV agent or a ground station)
+//! computes the clusters: the live candidate of highest rank, with terms and
+//! fencing so a stale leader is ignored. Also pure.
+//!
 //! [`net`] holds the Zenoh session arguments every binary shares.
 //!
 //! [`mission`] holds the pure parts of the mission-station commands of the
 //! `flockmesh-coordinator` binary (goal, obstacles, estop).
 
 pub mod clustering;
+pub mod election;
 pub mod mission;
 pub mod net;

@@ -287,6 +287,11 @@ impl Process {
         }
     }
 
+    /// Sends SIGKILL (no clean-up runs in the process).
+    pub fn kill(&self) -> Result<()> {
+        signal(self.id(), nix::sys::signal::Signal::SIGKILL)
+    }
+
     /// Sends SIGINT.
     pub fn interrupt(&self) -> Result<()> {
         signal(self.id(), nix::sys::signal::Signal::SIGINT)

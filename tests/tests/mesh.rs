@@ -91,17 +91,19 @@ mod lockstep {
 mod faults {
     use super::*;
 
-    /// Killing one UAV's agent mid-flight: its neighbours drop it, and the
-    /// remaining three re-form a lattice among themselves.
+    /// Killing one UAV's agent mid-flight (lockstep): from the kill on its
+    /// neighbours no longer use it, and the remaining three re-form a
+    /// lattice among themselves. (The survivors first contract, carrying
+    /// the integral term built up in the four-agent formation; they are
+    /// back within 2 cm of d after about 20 s.)
     #[test]
-    #[ignore = "fails: the three survivors are 0.12 m off the lattice at the end of the short horizon (bound 0.1 m); horizon or bound to be settled with the mesh issue"]
     fn a_killed_agent_is_dropped_and_the_rest_reform() {
         let dir = tempfile::tempdir().unwrap();
         let faults = "[[faults]]\nt_s = 3.0\nkind = \"kill\"\nagent = \"uav4\"\n";
         let scenario = write_file(
             dir.path(),
             "kill.toml",
-            &mesh_scenario("kill", 4, 15.0, faults),
+            &mesh_scenario("kill", 4, 25.0, faults),
         )
         .unwrap();
         let run = run_to_end(dir.path(), &scenario, "lockstep", "run");
@@ -113,10 +115,11 @@ mod faults {
                 .any(|r| r.t < 3.0 && r.id != "uav4" && r.neighbours.iter().any(|n| n == "uav4")),
             "uav4 was never a neighbour before the kill"
         );
-        // ...after it (plus a margin for detection) nobody uses it.
+        // ...from the kill tick on nobody uses it (lockstep: the simbridge
+        // takes it off the roster when it kills it).
         let late: Vec<&TrajRow> = rows
             .iter()
-            .filter(|r| r.t >= 3.5 && r.id != "uav4")
+            .filter(|r| r.t >= 3.0 && r.id != "uav4")
             .collect();
         assert!(!late.is_empty(), "no rows after the kill");
         for r in &late {
@@ -140,26 +143,72 @@ mod faults {
             );
         }
         let err = lattice_error(&rows, &["uav1", "uav2", "uav3"], MESH_D).unwrap();
-        assert!(err < 0.1, "the three left are {err} m off the lattice");
+        assert!(err < 0.05, "the three left are {err} m off the lattice");
 
         let events = read_events(&run);
+        let kinds: Vec<String> = events
+            .iter()
+            .filter(|e| e["t"].as_f64().is_some_and(|t| (t - 3.0).abs() < 1e-9))
+            .map(|e| e["kind"].as_str().unwrap_or_default().to_string())
+            .collect();
         assert!(
-            events.iter().any(|e| e.to_string().contains("kill")),
-            "events.jsonl records no kill: {events:?}"
+            kinds.contains(&"fault".to_string()) && kinds.contains(&"agent_left".to_string()),
+            "events at t = 3 s: {kinds:?}"
+        );
+        assert!(
+            !events.iter().any(|e| e["kind"] == "tick_timeout"),
+            "a kill must not stall a lockstep tick: {events:?}"
         );
     }
 
-    /// A killed agent restarted later rejoins (others use it again) and
-    /// holds the goal and obstacles the simbridge sent only at t = 0: its
-    /// γ and β terms are non-zero again without anything being re-sent.
+    /// The same in realtime, where nothing is taken off a roster: every
+    /// neighbour drops the killed agent within the staleness bound (0.5 s,
+    /// the launcher's agent config), as the telemetry they publish shows.
     #[test]
-    #[ignore = "fails: before the kill, not every row of the agent shows non-zero gamma and beta terms; the test's premise needs checking with the mesh issue"]
+    fn a_killed_agent_is_dropped_within_the_staleness_bound_in_realtime() {
+        let dir = tempfile::tempdir().unwrap();
+        let faults = "[[faults]]\nt_s = 2.0\nkind = \"kill\"\nagent = \"uav3\"\n";
+        let scenario = write_file(
+            dir.path(),
+            "rtkill.toml",
+            &mesh_scenario("rtkill", 3, 4.0, faults),
+        )
+        .unwrap();
+        let run = run_to_end(dir.path(), &scenario, "realtime", "run");
+        let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
+        for id in ["uav1", "uav2"] {
+            assert!(
+                rows_of(&rows, id)
+                    .any(|r| r.t < 2.0 && r.neighbours.iter().any(|n| n == "uav3")),
+                "{id} never used uav3 before the kill"
+            );
+            // A row's neighbours are those of the telemetry the simbridge
+            // held at that tick: allow one control period on top.
+            let late: Vec<&TrajRow> = rows_of(&rows, id).filter(|r| r.t >= 2.52).collect();
+            assert!(late.len() > 50, "{id}: too few rows after the kill");
+            for r in late {
+                assert!(
+                    !r.neighbours.iter().any(|n| n == "uav3"),
+                    "{id} still uses uav3 at t = {} (killed at 2 s)",
+                    r.t
+                );
+            }
+        }
+    }
+
+    /// A killed agent restarted later rejoins (others use it again) and
+    /// holds the goal and obstacles the simbridge sent only at t = 0 (it
+    /// publishes them again only when they change): its γ and β terms are
+    /// non-zero again without anything being re-sent.
+    #[test]
     fn a_restarted_agent_rejoins_with_the_current_goal_and_obstacles() {
         let dir = tempfile::tempdir().unwrap();
-        // A sphere within r_obs (= k * ratio * d = 2.1 m) of every UAV, so β
-        // is non-zero for all of them.
-        let extra = "[[obstacles]]\nid = \"rock\"\nkind = \"sphere\"\ncentre = [0.0, 1.5, 1.0]\n\
-                     radius = 0.2\n\n\
+        // A small sphere at the goal, in the middle of the triangle: once
+        // the UAVs have closed in (by about 1.6 s) every one of them is
+        // within d_obs = ratio * d = 0.3 m of its surface, so β stays
+        // non-zero (β is exactly zero beyond d_obs).
+        let extra = "[[obstacles]]\nid = \"rock\"\nkind = \"sphere\"\ncentre = [0.0, 0.0, 1.0]\n\
+                     radius = 0.05\n\n\
                      [[faults]]\nt_s = 2.0\nkind = \"kill\"\nagent = \"uav2\"\n\n\
                      [[faults]]\nt_s = 3.0\nkind = \"restart\"\nagent = \"uav2\"\n";
         let scenario = write_file(
@@ -172,8 +221,19 @@ mod faults {
         let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
         let nonzero = |v: [f64; 3]| v.iter().any(|x| *x != 0.0);
 
-        let before: Vec<&TrajRow> = rows_of(&rows, "uav2").filter(|r| r.t < 2.0).collect();
-        assert!(before.iter().all(|r| nonzero(r.gamma) && nonzero(r.beta)));
+        let before: Vec<&TrajRow> = rows_of(&rows, "uav2")
+            .filter(|r| r.t >= 1.7 && r.t < 2.0)
+            .collect();
+        assert!(!before.is_empty());
+        for r in &before {
+            assert!(
+                nonzero(r.gamma) && nonzero(r.beta),
+                "premise: uav2 at t = {} before the kill: gamma {:?} beta {:?}",
+                r.t,
+                r.gamma,
+                r.beta
+            );
+        }
 
         let after: Vec<&TrajRow> = rows_of(&rows, "uav2").filter(|r| r.t >= 4.0).collect();
         assert!(!after.is_empty(), "no rows of uav2 after the restart");
@@ -515,6 +575,34 @@ mod launcher {
         sim.interrupt().unwrap();
         sim.wait(Duration::from_secs(15)).unwrap();
         let left = flockmesh_tests::wait_until(Duration::from_secs(3), "no agent left", || {
+            agents_mentioning(&needle).is_empty().then_some(())
+        });
+        assert!(
+            left.is_ok(),
+            "agents left behind: {:?}",
+            agents_mentioning(&needle)
+        );
+    }
+
+    /// SIGKILL to the launcher (no clean-up can run in it): the kernel's
+    /// parent-death signal still stops every agent it spawned.
+    #[test]
+    fn sigkill_leaves_no_agent_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario =
+            write_file(dir.path(), "long.toml", &mesh_scenario("long", 3, 60.0, "")).unwrap();
+        let run = dir.path().join("run");
+        let mut sim = launch(&scenario, "realtime", &run, &[]).unwrap();
+        let needle = run.join("agents").display().to_string();
+        flockmesh_tests::wait_until(Duration::from_secs(30), "three agents running", || {
+            (agents_mentioning(&needle).len() == 3).then_some(())
+        })
+        .unwrap_or_else(|e| panic!("{e:#}\n{}", sim.logs()));
+        std::thread::sleep(Duration::from_millis(500));
+
+        sim.kill().unwrap();
+        sim.wait(Duration::from_secs(5)).unwrap();
+        let left = flockmesh_tests::wait_until(Duration::from_secs(5), "no agent left", || {
             agents_mentioning(&needle).is_empty().then_some(())
         });
         assert!(

@@ -11,8 +11,6 @@
 //! - [`failsafe`]: the mode machine (`Track`, `Hold`, `Stop`, `Estop`) fed
 //!   by own-state arrivals, the mission station's emergency stop and
 //!   ticks.
-//! - [`lockstep`]: the simulator's lockstep gate: may tick `t` be computed
-//!   yet, or has its timeout expired?
 //! - [`command`]: the robot command a failsafe mode and a control step
 //!   produce.
 //!
@@ -27,7 +25,6 @@ use std::time::Duration;
 
 pub mod command;
 pub mod failsafe;
-pub mod lockstep;
 pub mod neighbours;
 
 /// A runtime configuration value that cannot be used.

@@ -101,7 +101,7 @@ pub struct PoseSample {
     pub yaw_rad: f64,
     /// The sender's sequence number for its pose key.
     pub seq: u64,
-    /// The sender's stamp (kept for telemetry and the lockstep gate; not
+    /// The sender's stamp (kept for telemetry; not
     /// used for ordering or staleness).
     pub stamp: Stamp,
 }

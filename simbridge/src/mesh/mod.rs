@@ -23,6 +23,7 @@
 
 pub mod agent_file;
 pub mod children;
+pub mod timing;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -287,6 +288,10 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 listen.clone(),
                 "--no-multicast-scouting".into(),
             ]);
+            // The kernel stops the agent if this process dies without
+            // cleaning up (SIGKILL); see `flockmesh-agent run --help`.
+            #[cfg(target_os = "linux")]
+            args.extend(["--parent-pid".into(), std::process::id().to_string()]);
             children.spawn(
                 agent,
                 AgentCommand {
@@ -354,13 +359,22 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let mut latest: BTreeMap<String, AgentOutput> = BTreeMap::new();
     let mut latest_tel: BTreeMap<String, Telemetry> = BTreeMap::new();
+    let mut periods = timing::PeriodLog::default();
+    let first_tick = sim.tick();
+    let loop_started = Instant::now();
 
     let result: Result<()> = async {
         while !sim.is_finished() {
             let tick = sim.tick();
-            faults
+            let killed = faults
                 .fire(tick, &mut sim, &mut children, &mut bridge)
                 .await?;
+            // The simbridge knows a killed agent is gone: it leaves the
+            // roster at once rather than when its token times out, so the
+            // kill lands on the same tick in every run.
+            for id in killed {
+                handle_between_ticks(Inbound::Alive(id, false), &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+            }
             // Roster changes since the last tick (alive tokens).
             while let Ok(msg) = rx.try_recv() {
                 handle_between_ticks(msg, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
@@ -386,7 +400,10 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                     }
                     while let Ok(msg) = rx.try_recv() {
                         match msg {
-                            Inbound::Telemetry(id, t) => { latest_tel.insert(id, t); }
+                            Inbound::Telemetry(id, t) => {
+                                periods.record(&id, t.header.seq, t.loop_period_us);
+                                latest_tel.insert(id, t);
+                            }
                             Inbound::Cmd(id, cmd) => {
                                 let out = output_of(&cmd, latest_tel.get(&id));
                                 latest.insert(id, out);
@@ -406,11 +423,51 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         Ok(())
     }
     .await;
+    let wall_s = loop_started.elapsed().as_secs_f64();
+    let ticks = sim.tick() - first_tick;
     children.shutdown();
     drop(bridge);
     let _ = session.close().await;
     result?;
-    Ok(recorder.finish(scenario, sim)?)
+    let target_us = u32::try_from(dt.as_micros()).unwrap_or(u32::MAX);
+    let timing = timing::Timing {
+        mode: match options.mode {
+            MeshMode::Lockstep => "lockstep",
+            MeshMode::Realtime => "realtime",
+        },
+        agents: scenario.agents().len(),
+        ticks,
+        wall_s,
+        ticks_per_s: if wall_s > 0.0 { ticks as f64 / wall_s } else { 0.0 },
+        realtime: matches!(options.mode, MeshMode::Realtime).then(|| periods.report(target_us)),
+    };
+    let timing_path = out.join("timing.json");
+    let text = serde_json::to_string_pretty(&timing).context("encoding timing.json")?;
+    std::fs::write(&timing_path, text + "\n")
+        .with_context(|| format!("cannot write {}", timing_path.display()))?;
+    eprintln!("simbridge: {}", describe_timing(&timing));
+    let mut summary = recorder.finish(scenario, sim)?;
+    summary.files.push(timing_path);
+    Ok(summary)
+}
+
+/// One line for the console: ticks/s, and in realtime the fleet's jitter.
+fn describe_timing(t: &timing::Timing) -> String {
+    let mut line = format!(
+        "{} ticks with {} agents in {:.2} s ({:.0} ticks/s)",
+        t.ticks, t.agents, t.wall_s, t.ticks_per_s
+    );
+    if let Some(fleet) = t.realtime.as_ref().and_then(|r| r.fleet.as_ref()) {
+        line.push_str(&format!(
+            "; loop period jitter p50 {} µs, p99 {} µs, max {} µs ({} samples, target {} µs)",
+            fleet.jitter_p50_us,
+            fleet.jitter_p99_us,
+            fleet.jitter_max_us,
+            fleet.samples,
+            fleet.target_us
+        ));
+    }
+    line
 }
 
 fn handle_between_ticks(
@@ -780,13 +837,15 @@ impl Faults {
         }
     }
 
+    /// Fires the faults due at `tick`; returns the ids it killed.
     async fn fire(
         &mut self,
         tick: u64,
         sim: &mut Simulation<'_>,
         children: &mut Children,
         bridge: &mut Bridge<'_>,
-    ) -> Result<()> {
+    ) -> Result<Vec<String>> {
+        let mut killed = Vec::new();
         let (now, later): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
             .into_iter()
             .partition(|f| f.tick <= tick);
@@ -795,6 +854,7 @@ impl Faults {
             let (name, agent, key, count) = match &fault.action {
                 FaultAction::Kill { agent } => {
                     children.kill_now(agent);
+                    killed.push(agent.clone());
                     ("kill", Some(agent.clone()), None, None)
                 }
                 FaultAction::Restart { agent } => {
@@ -845,6 +905,6 @@ impl Faults {
                 count,
             });
         }
-        Ok(())
+        Ok(killed)
     }
 }
