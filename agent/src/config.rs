@@ -23,7 +23,8 @@
 //! [gains]                    # GainsConfig (thesis names)
 //! [formation]                # kind = "lattice" | "shape", [formation.points] id = [x, y, z]
 //! [limits]                   # max_speed, max_accel, geofence = { min = [..], max = [..] }
-//! [ugv]                      # UGV only: d_ugv, angle_deg, peer_radius
+//! [ugv]                      # UGV only: d_ugv, angle_deg, peer_radius,
+//!                            # command = "velocity" | "wheel_speeds", [ugv.omni]
 //! ```
 
 use std::collections::BTreeMap;
@@ -34,6 +35,7 @@ use flockmesh_schemas::{AgentId, FleetName, IdError};
 use serde::{Deserialize, Serialize};
 
 use crate::coupling::UgvCoupling;
+use crate::kinematics::OmniWheelGeometry;
 use crate::law::{Formation, Gains, GainsConfig, LawError, ParamError, Vec3};
 use crate::step::{Geofence, Limits, RobotKind};
 
@@ -105,6 +107,25 @@ pub struct RawUgv {
     pub angle_deg: f64,
     /// Radius of the sphere each other UGV presents (m, ≥ 0).
     pub peer_radius: f64,
+    /// What the robot is sent: world/body velocity (default) or the
+    /// omni-wheel speeds for `omni`.
+    #[serde(default)]
+    pub command: UgvCommand,
+    /// The omni base, for `command = "wheel_speeds"` (default: the Lund
+    /// robot's plausible geometry, see `flockmesh_agent::kinematics`).
+    #[serde(default)]
+    pub omni: Option<OmniWheelGeometry>,
+}
+
+/// What a UGV agent sends its robot.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UgvCommand {
+    /// [`flockmesh_schemas::Setpoint::Velocity`].
+    #[default]
+    Velocity,
+    /// [`flockmesh_schemas::Setpoint::WheelSpeeds`] (three-wheel omni base).
+    WheelSpeeds,
 }
 
 /// The file as written: every field optional (defaults and CLI overrides
@@ -236,6 +257,8 @@ pub struct AgentConfig {
     pub limits: Limits,
     /// UGV coupling (`Some` exactly for a UGV).
     pub ugv: Option<UgvCoupling>,
+    /// `Some` for a UGV that commands wheel speeds: its base.
+    pub wheels: Option<OmniWheelGeometry>,
 }
 
 /// Why a configuration cannot be used.
@@ -467,6 +490,15 @@ impl AgentConfig {
             // template for every robot).
             (RobotKind::Uav, _) => None,
         };
+        let wheels = match (kind, &raw.ugv) {
+            (RobotKind::Ugv, Some(u)) if u.command == UgvCommand::WheelSpeeds => {
+                let geom = u.omni.unwrap_or_default();
+                geom.validate()
+                    .map_err(|e| invalid(format!("ugv.{}", e.field), e.value, e.expected))?;
+                Some(geom)
+            }
+            _ => None,
+        };
         Ok(Self {
             id,
             kind,
@@ -483,6 +515,7 @@ impl AgentConfig {
             formation,
             limits,
             ugv,
+            wheels,
         })
     }
 }

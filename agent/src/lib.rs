@@ -4,13 +4,15 @@
 //!   randomness).
 //! - [`step`]: the control step every runner calls: law, limits, frames.
 //! - [`runtime`]: the agent's runtime decisions (neighbour table, failsafe
-//!   modes, lockstep gate, robot command), pure cores the Zenoh shell feeds.
+//!   modes, robot command), pure cores the Zenoh shell feeds.
+//! - [`kinematics`]: the omni-wheel UGV base, for wheel-speed commands.
 //! - [`explain`]: the snapshot format and report behind
 //!   `flockmesh-agent explain`.
 
 pub mod config;
 pub mod coupling;
 pub mod explain;
+pub mod kinematics;
 pub mod law;
 pub mod mesh;
 pub mod runtime;

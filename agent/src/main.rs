@@ -110,7 +110,9 @@ fn exit_with_parent(pid: u32) -> anyhow::Result<()> {
         .context("--parent-pid: prctl(PR_SET_PDEATHSIG) failed")?;
     let parent = nix::unistd::getppid().as_raw();
     if u32::try_from(parent).ok() != Some(pid) {
-        anyhow::bail!("--parent-pid {pid}: the parent is already gone (our parent is now {parent})");
+        anyhow::bail!(
+            "--parent-pid {pid}: the parent is already gone (our parent is now {parent})"
+        );
     }
     Ok(())
 }

@@ -343,10 +343,7 @@ mod tests {
     fn epochs_order_by_term_then_rank() {
         assert!(Epoch::new(2, "ugv9") > Epoch::new(1, "ugv1"));
         assert!(Epoch::new(1, "ugv1") > Epoch::new(1, "ugv2"));
-        assert_eq!(
-            Epoch::new(3, "a").cmp(&Epoch::new(3, "a")),
-            Ordering::Equal
-        );
+        assert_eq!(Epoch::new(3, "a").cmp(&Epoch::new(3, "a")), Ordering::Equal);
     }
 
     #[test]
@@ -354,7 +351,10 @@ mod tests {
         let mut n = node("ugv1");
         assert_eq!(
             n.handle(Event::Tick(ms(0))),
-            vec![Action::BecomeLeader { term: 1 }, Action::Publish { term: 1 }]
+            vec![
+                Action::BecomeLeader { term: 1 },
+                Action::Publish { term: 1 }
+            ]
         );
         assert_eq!(n.handle(Event::Tick(ms(50))), vec![]);
         assert_eq!(
@@ -397,7 +397,10 @@ mod tests {
         n.handle(Event::Tick(ms(1000)));
         assert_eq!(
             n.handle(Event::CandidateDown("ugv1".into())),
-            vec![Action::BecomeLeader { term: 5 }, Action::Publish { term: 5 }]
+            vec![
+                Action::BecomeLeader { term: 5 },
+                Action::Publish { term: 5 }
+            ]
         );
         assert_eq!(n.highest(), Some(&Epoch::new(5, "ugv2")));
     }

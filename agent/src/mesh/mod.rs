@@ -400,7 +400,7 @@ impl<D: RobotDriver> Agent<D> {
             header: Header::new(self.config.id.clone(), self.seq_cmd, stamp),
             tick,
             mode: values.mode,
-            setpoint: values.setpoint(),
+            setpoint: values.setpoint(self.config.wheels.as_ref()),
         };
         self.driver.send(&cmd).await?;
         self.report.commands += 1;

@@ -14,11 +14,14 @@
 //! | `Hold` | any | [`CmdMode::Hold`], zero velocity (a UAV hovers) |
 //! | `Stop`, `Estop` | any | [`CmdMode::Stop`], zero velocity, `land` for a UAV |
 //!
-//! The law commands no yaw, so the yaw rate is always zero.
+//! The law commands no yaw, so the yaw rate is always zero. A UGV can send
+//! the same command as omni-wheel speeds instead ([`CmdValues::setpoint`]);
+//! zero velocity is zero wheel speed.
 
 use flockmesh_schemas::{CmdMode, Setpoint};
 
 use super::failsafe::Mode;
+use crate::kinematics::{wheel_speeds_for, OmniWheelGeometry};
 use crate::law::Vec3;
 use crate::step::{RobotKind, StepOutput};
 
@@ -50,12 +53,19 @@ impl CmdValues {
         }
     }
 
-    /// The wire setpoint ([`Setpoint::Velocity`]).
-    pub fn setpoint(&self) -> Setpoint {
-        Setpoint::Velocity {
-            world: self.world_velocity.into(),
-            body: self.body_velocity.into(),
-            yaw_rate_rad_s: self.yaw_rate_rad_s,
+    /// The wire setpoint: [`Setpoint::Velocity`], or with `wheels` (a UGV
+    /// configured with `command = "wheel_speeds"`) the saturated
+    /// [`Setpoint::WheelSpeeds`] that drive the body velocity and yaw rate.
+    pub fn setpoint(&self, wheels: Option<&OmniWheelGeometry>) -> Setpoint {
+        match wheels {
+            None => Setpoint::Velocity {
+                world: self.world_velocity.into(),
+                body: self.body_velocity.into(),
+                yaw_rate_rad_s: self.yaw_rate_rad_s,
+            },
+            Some(geom) => Setpoint::WheelSpeeds {
+                rad_s: wheel_speeds_for(geom, self.body_velocity, self.yaw_rate_rad_s),
+            },
         }
     }
 }

@@ -95,6 +95,7 @@ struct UgvFile {
     d_ugv: f64,
     angle_deg: f64,
     peer_radius: f64,
+    command: flockmesh_agent::config::UgvCommand,
 }
 
 /// Every field of `gains` as an explicit config value.
@@ -181,6 +182,7 @@ pub fn render(
                 d_ugv: u.d_ugv,
                 angle_deg: u.angle_deg,
                 peer_radius: u.peer_radius,
+                command: u.command,
             }),
             _ => None,
         },

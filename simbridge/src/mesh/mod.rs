@@ -385,7 +385,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 MeshMode::Lockstep => {
                     bridge.publish_clock(&plan, &roster).await?;
                     let (outputs, missing) = tokio::select! {
-                        r = collect_tick(&mut rx, &plan, &mut roster, options.tick_timeout, &mut sim, &expected) => r?,
+                        r = collect_tick(&mut rx, scenario, &plan, &mut roster, options.tick_timeout, &mut sim, &expected) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
                     };
                     if !missing.is_empty() {
@@ -405,7 +405,8 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                                 latest_tel.insert(id, t);
                             }
                             Inbound::Cmd(id, cmd) => {
-                                let out = output_of(&cmd, latest_tel.get(&id));
+                                let yaw = yaw_of(scenario, &plan, &id);
+                                let out = output_of(&cmd, latest_tel.get(&id), yaw);
                                 latest.insert(id, out);
                             }
                             other => handle_between_ticks(other, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel),
@@ -438,7 +439,11 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         agents: scenario.agents().len(),
         ticks,
         wall_s,
-        ticks_per_s: if wall_s > 0.0 { ticks as f64 / wall_s } else { 0.0 },
+        ticks_per_s: if wall_s > 0.0 {
+            ticks as f64 / wall_s
+        } else {
+            0.0
+        },
         realtime: matches!(options.mode, MeshMode::Realtime).then(|| periods.report(target_us)),
     };
     let timing_path = out.join("timing.json");
@@ -507,13 +512,33 @@ fn ordered_outputs(
         .collect()
 }
 
+/// `id`'s yaw at the tick of `plan` (0 for an unknown id).
+fn yaw_of(scenario: &Scenario, plan: &TickPlan, id: &str) -> f64 {
+    scenario
+        .agents()
+        .iter()
+        .position(|a| a.id == id)
+        .and_then(|i| plan.yaw_rad.get(i).copied())
+        .unwrap_or(0.0)
+}
+
 /// The record of one agent's command and (if it arrived) its telemetry.
-fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>) -> AgentOutput {
+/// `yaw_rad` is the robot's yaw at the tick: the simulated plants take a
+/// world velocity, so omni-wheel speeds are turned back into one (forward
+/// kinematics, then the body-to-world rotation; a UGV drives in the plane).
+fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>, yaw_rad: f64) -> AgentOutput {
     let world_velocity = match &cmd.setpoint {
         Setpoint::Velocity { world, .. } => Vec3::new(world[0], world[1], world[2]),
-        // The simulated plants take a world velocity; a wheel-speed command
-        // has no yaw to convert with here, so it holds.
-        Setpoint::WheelSpeeds { .. } => Vec3::zeros(),
+        Setpoint::WheelSpeeds { rad_s } => {
+            let body =
+                crate::model::omni_forward(&crate::model::OmniWheelGeometry::default(), *rad_s);
+            let (sin, cos) = yaw_rad.sin_cos();
+            Vec3::new(
+                cos * body.x - sin * body.y,
+                sin * body.x + cos * body.y,
+                0.0,
+            )
+        }
     };
     match telemetry {
         Some(t) => AgentOutput {
@@ -537,6 +562,7 @@ fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>) -> AgentOutput {
 /// roster id; returns the outputs and the ids still missing at timeout.
 async fn collect_tick(
     rx: &mut mpsc::UnboundedReceiver<Inbound>,
+    scenario: &Scenario,
     plan: &TickPlan,
     roster: &mut BTreeSet<String>,
     timeout: Duration,
@@ -560,7 +586,8 @@ async fn collect_tick(
                 telemetry.insert(id, t);
             }
             Some(Inbound::Cmd(id, cmd)) if cmd.tick == plan.tick && waiting.contains(&id) => {
-                outputs.insert(id.clone(), output_of(&cmd, telemetry.get(&id)));
+                let yaw = yaw_of(scenario, plan, &id);
+                outputs.insert(id.clone(), output_of(&cmd, telemetry.get(&id), yaw));
                 waiting.remove(&id);
             }
             Some(Inbound::Alive(id, up)) => {

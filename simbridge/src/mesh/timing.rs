@@ -82,7 +82,10 @@ impl PeriodLog {
             .insert(id.to_string(), seq)
             .is_some_and(|last| seq == last.wrapping_add(1));
         if follows && period_us > 0 {
-            self.periods.entry(id.to_string()).or_default().push(period_us);
+            self.periods
+                .entry(id.to_string())
+                .or_default()
+                .push(period_us);
         }
     }
 

@@ -11,26 +11,9 @@
 //!
 //! # Omni-wheel kinematics (thesis eq. 4.23–4.27)
 //!
-//! Body frame: `x_B` forward (`v_f`), `y_B` to the left (`v_n`), `z_B` up;
-//! yaw `ψ` is the angle from world x to `x_B`, counter-clockwise, and
-//! `ω` is the body yaw rate. World and body velocity are related by the
-//! rotation `R(ψ)` (eq. 4.23). `R` is the base radius (centre to wheel
-//! contact), `r` the wheel radius.
-//!
-//! Wheel geometry, read from eq. 4.24–4.26: wheel `i` sits at angle `θ_i` on
-//! the base circle, measured counter-clockwise from `x_B`, and its positive
-//! rolling direction is the counter-clockwise tangent `ẑ × (cos θ_i, sin θ_i)`:
-//!
-//! | wheel | `θ_i` | drive direction | rim speed `v_i = r ω_i` |
-//! |---|---|---|---|
-//! | 1 | 180° (rear) | `(0, −1)` | `−v_n + R ω` |
-//! | 2 | −60° (front right) | `(cos 30°, sin 30°)` | `v_f cos 30° + v_n cos 60° + R ω` |
-//! | 3 | +60° (front left) | `(−cos 30°, sin 30°)` | `−v_f cos 30° + v_n cos 60° + R ω` |
-//!
-//! so a positive wheel speed pushes the robot counter-clockwise, and a pure
-//! rotation turns all three wheels at the same speed `R ω / r`.
-//! [`omni_inverse`] is eq. 4.24–4.26 and [`omni_forward`] is its exact
-//! inverse, eq. 4.27: `[v_f, v_n, ω] = r/3 [0 √3 −√3; −2 1 1; 1/R 1/R 1/R] ω_w`.
+//! The frames, wheel layout and both directions live in
+//! [`flockmesh_agent::kinematics`] (a UGV agent commanding wheel speeds
+//! needs them too) and are re-exported here.
 //!
 //! # Wheel-level UGV model
 //!
@@ -43,119 +26,23 @@
 //! are held over the step (zero-order hold), so the body velocity is constant
 //! and the robot moves on a circular arc; the position update integrates that
 //! arc exactly (`Δq = dt · sinc(ω dt/2) · R(ψ + ω dt/2) v_B`).
-//!
-//! # Default geometry
-//!
-//! The thesis gives no dimensions for the Lund robot. The defaults
-//! ([`OmniWheelGeometry::default`]) are chosen to be plausible for a small
-//! 3D-printed base with Dynamixel servos in wheel mode: 58 mm omni wheels
-//! (`r = 0.029 m`), wheels 0.10 m from the centre, and a speed limit of
-//! 8 rad/s (≈ 77 rpm, the no-load speed of a Dynamixel XM430-W210 at 12 V),
-//! which gives about 0.27 m/s forward and 0.23 m/s sideways.
 
 use nalgebra::{Matrix2, Vector2};
-use serde::{Deserialize, Serialize};
 
-use super::{require_finite, require_positive, wrap_angle, ModelError, Vec3};
+use super::{require_finite, wrap_angle, ModelError, Vec3};
 
-/// Geometry and limits of a three-wheel omni base (see module docs).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OmniWheelGeometry {
-    /// Wheel radius `r` (m).
-    pub wheel_radius_m: f64,
-    /// Distance from the base centre to each wheel, `R` (m).
-    pub base_radius_m: f64,
-    /// Largest wheel angular speed magnitude (rad/s); `inf` disables the limit.
-    pub max_wheel_speed_rad_s: f64,
-}
+pub use flockmesh_agent::kinematics::{
+    clamp_wheel_speeds, omni_forward, omni_inverse, GeometryError, OmniWheelGeometry,
+};
 
-impl Default for OmniWheelGeometry {
-    /// Plausible values for the Lund robot (the thesis gives none; see the
-    /// module docs): r = 0.029 m, R = 0.10 m, 8 rad/s.
-    fn default() -> Self {
-        Self {
-            wheel_radius_m: 0.029,
-            base_radius_m: 0.10,
-            max_wheel_speed_rad_s: 8.0,
+impl From<GeometryError> for ModelError {
+    fn from(e: GeometryError) -> Self {
+        ModelError::InvalidParameter {
+            field: e.field,
+            value: e.value,
+            expected: e.expected,
         }
     }
-}
-
-impl OmniWheelGeometry {
-    /// Validates: radii finite and positive, wheel speed limit positive
-    /// (may be infinite). Errors name the field and the value.
-    pub fn validate(&self) -> Result<(), ModelError> {
-        require_positive("omni.wheel_radius_m", self.wheel_radius_m)?;
-        require_positive("omni.base_radius_m", self.base_radius_m)?;
-        let max = self.max_wheel_speed_rad_s;
-        if max.is_nan() || max <= 0.0 {
-            return Err(ModelError::InvalidParameter {
-                field: "omni.max_wheel_speed_rad_s",
-                value: max,
-                expected: "a number > 0 (inf = no limit)",
-            });
-        }
-        Ok(())
-    }
-
-    /// Largest forward body speed `v_f` the wheel limit allows (m/s):
-    /// wheels 2 and 3 turn at `±cos30° v_f / r`.
-    pub fn max_forward_speed(&self) -> f64 {
-        self.max_wheel_speed_rad_s * self.wheel_radius_m / (std::f64::consts::PI / 6.0).cos()
-    }
-}
-
-const COS_30: f64 = 0.866_025_403_784_438_6; // cos(π/6) = √3/2
-const COS_60: f64 = 0.5; // cos(π/3)
-const SQRT_3: f64 = 1.732_050_807_568_877_2;
-
-/// Inverse kinematics (thesis eq. 4.24–4.26): body velocity
-/// `(v_f, v_n, ω)` (m/s, m/s, rad/s) → wheel angular speeds `[ω1, ω2, ω3]`
-/// (rad/s). Wheel angles and signs as in the module docs. No clamping.
-pub fn omni_inverse(geom: &OmniWheelGeometry, body_velocity: Vec3) -> [f64; 3] {
-    let (vf, vn, w) = (body_velocity.x, body_velocity.y, body_velocity.z);
-    let rw = geom.base_radius_m * w;
-    let r = geom.wheel_radius_m;
-    [
-        (-vn + rw) / r,
-        (vf * COS_30 + vn * COS_60 + rw) / r,
-        (-vf * COS_30 + vn * COS_60 + rw) / r,
-    ]
-}
-
-/// Forward kinematics (thesis eq. 4.27): wheel angular speeds
-/// `[ω1, ω2, ω3]` (rad/s) → body velocity `(v_f, v_n, ω)`. Exact inverse of
-/// [`omni_inverse`].
-pub fn omni_forward(geom: &OmniWheelGeometry, wheels: [f64; 3]) -> Vec3 {
-    let [w1, w2, w3] = wheels;
-    let k = geom.wheel_radius_m / 3.0;
-    Vec3::new(
-        k * SQRT_3 * (w2 - w3),
-        k * (-2.0 * w1 + w2 + w3),
-        k * (w1 + w2 + w3) / geom.base_radius_m,
-    )
-}
-
-/// Saturates wheel speeds at `max_rad_s` by scaling all three by one factor
-/// `s = min(1, max / max_i |ω_i|)`, which keeps the body velocity's direction
-/// (kinematics are linear). Returns the scaled speeds and `s`. A non-positive
-/// or NaN limit stops the wheels.
-pub fn clamp_wheel_speeds(wheels: [f64; 3], max_rad_s: f64) -> ([f64; 3], f64) {
-    let peak = wheels.iter().fold(0.0_f64, |m, w| m.max(w.abs()));
-    if max_rad_s.is_nan() || max_rad_s <= 0.0 {
-        return ([0.0; 3], 0.0);
-    }
-    if peak <= max_rad_s {
-        return (wheels, 1.0);
-    }
-    let scale = max_rad_s / peak;
-    let mut scaled = wheels.map(|w| w * scale);
-    // Guard against the product rounding one ulp above the limit.
-    for w in &mut scaled {
-        *w = w.clamp(-max_rad_s, max_rad_s);
-    }
-    (scaled, scale)
 }
 
 /// Rotation about z by `yaw` acting on the horizontal components.

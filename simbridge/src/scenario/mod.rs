@@ -358,6 +358,9 @@ pub struct UgvSpec {
     pub cluster_period_ticks: u64,
     /// k-means iteration cap (≥ 1).
     pub max_iterations: usize,
+    /// What mesh-run UGV agents send their robot (the pure runner applies
+    /// the velocity directly; wheel speeds are its omni-wheel image).
+    pub command: flockmesh_agent::config::UgvCommand,
 }
 
 /// `[noise]`: Gaussian measurement noise on position and velocity.

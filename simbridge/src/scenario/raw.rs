@@ -297,6 +297,9 @@ pub struct RawUgv {
     pub max_iterations: Option<i64>,
     /// `[ugv.stable]`.
     pub stable: Option<RawStable>,
+    /// `"velocity"` (default) or `"wheel_speeds"`: what mesh-run UGV
+    /// agents send their robot.
+    pub command: Option<flockmesh_agent::config::UgvCommand>,
 }
 
 /// `ugv.cluster_rule`.

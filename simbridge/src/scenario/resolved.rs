@@ -198,6 +198,10 @@ pub struct ResolvedUgv {
     pub max_iterations: usize,
     /// Stable-rule parameters.
     pub stable: Option<ResolvedStable>,
+    /// `"wheel_speeds"` when UGV agents command wheel speeds (absent for
+    /// the default, velocity).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub command: Option<&'static str>,
 }
 
 /// `ugv.stable`.
@@ -377,6 +381,8 @@ impl Scenario {
                 cluster_period_s: u.cluster_period_s,
                 cluster_period_ticks: u.cluster_period_ticks,
                 max_iterations: u.max_iterations,
+                command: (u.command == flockmesh_agent::config::UgvCommand::WheelSpeeds)
+                    .then_some("wheel_speeds"),
                 stable: match u.rule {
                     ClusterRuleSpec::Thesis => None,
                     ClusterRuleSpec::Stable {

@@ -860,6 +860,7 @@ fn ugv(ctx: &Ctx, raw: &RawUgv, dt_s: f64) -> Result<UgvSpec, ScenarioError> {
         cluster_period_s: period_s,
         cluster_period_ticks: period_ticks as u64,
         max_iterations: max_iterations as usize,
+        command: raw.command.unwrap_or_default(),
     })
 }
 
