@@ -43,12 +43,31 @@ fn track_passes_the_step_velocity_through() {
         }
     );
     assert_eq!(
-        c.setpoint(),
+        c.setpoint(None),
         Setpoint::Velocity {
             world: [0.3, -0.2, 0.1],
             body: [-0.2, -0.3, 0.1],
             yaw_rate_rad_s: 0.0
         }
+    );
+}
+
+#[test]
+fn a_wheel_speed_setpoint_is_the_inverse_kinematics_of_the_body_velocity() {
+    use flockmesh_agent::kinematics::{omni_forward, OmniWheelGeometry};
+    let geom = OmniWheelGeometry::default();
+    let out = step_out([0.1, 0.05, 0.0], [0.08, -0.06, 0.0]);
+    let c = to_robot_cmd(Mode::Track, RobotKind::Ugv, Some(&out));
+    let Setpoint::WheelSpeeds { rad_s } = c.setpoint(Some(&geom)) else {
+        panic!("not wheel speeds");
+    };
+    let body = omni_forward(&geom, rad_s);
+    assert!((body - Vec3::new(0.08, -0.06, 0.0)).norm() < 1e-12, "{body:?}");
+    // Stopping is zero wheel speed.
+    let stop = to_robot_cmd(Mode::Stop, RobotKind::Ugv, Some(&out));
+    assert_eq!(
+        stop.setpoint(Some(&geom)),
+        Setpoint::WheelSpeeds { rad_s: [0.0; 3] }
     );
 }
 

@@ -301,7 +301,7 @@ mod tests {
         let g = geom();
         let w = omni_inverse(&g, Vec3::new(0.2, 0.0, 0.0));
         // Rear wheel idle, front wheels ±cos30°·v/r = ±5.9726 rad/s.
-        let front = COS_30 * 0.2 / 0.029;
+        let front = (std::f64::consts::PI / 6.0).cos() * 0.2 / 0.029;
         assert_eq!(w[0], 0.0);
         assert!((w[1] - front).abs() < 1e-12);
         assert!((w[2] + front).abs() < 1e-12);
