@@ -25,6 +25,8 @@
 //! [limits]                   # max_speed, max_accel, geofence = { min = [..], max = [..] }
 //! [ugv]                      # UGV only: d_ugv, angle_deg, peer_radius,
 //!                            # command = "velocity" | "wheel_speeds", [ugv.omni]
+//! [coordinator]              # UGV only: candidate, period_s, start_after_s,
+//!                            # [coordinator.clustering] (rule, max_iterations, seed)
 //! ```
 
 use std::collections::BTreeMap;
@@ -117,6 +119,34 @@ pub struct RawUgv {
     pub omni: Option<OmniWheelGeometry>,
 }
 
+/// `[coordinator]` as written (UGVs; every field optional).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCoordinator {
+    /// Stand for election (default true).
+    pub candidate: Option<bool>,
+    /// Clustering and republishing period as leader (s, default 1).
+    pub period_s: Option<f64>,
+    /// No self-election for this long after start (s, default 0.5;
+    /// ignored in lockstep).
+    pub start_after_s: Option<f64>,
+    /// The clustering rule and its parameters (default: the stable rule).
+    pub clustering: Option<flockmesh_coordinator::clustering::ClusterConfig>,
+}
+
+/// The validated `[coordinator]` of a UGV.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoordinatorConfig {
+    /// Stands for election.
+    pub candidate: bool,
+    /// Clustering period (s), finite and > 0.
+    pub period_s: f64,
+    /// No self-election before this.
+    pub start_after: Duration,
+    /// Clustering configuration, validated.
+    pub clustering: flockmesh_coordinator::clustering::ClusterConfig,
+}
+
 /// What a UGV agent sends its robot.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -167,6 +197,9 @@ pub struct RawAgentConfig {
     /// UGV coupling (required for a UGV).
     #[serde(default)]
     pub ugv: Option<RawUgv>,
+    /// UGV: the embedded coordinator (election and clustering).
+    #[serde(default)]
+    pub coordinator: Option<RawCoordinator>,
 }
 
 /// Command-line overrides of file values (`None` = keep the file's).
@@ -259,6 +292,8 @@ pub struct AgentConfig {
     pub ugv: Option<UgvCoupling>,
     /// `Some` for a UGV that commands wheel speeds: its base.
     pub wheels: Option<OmniWheelGeometry>,
+    /// `Some` exactly for a UGV: its embedded coordinator.
+    pub coordinator: Option<CoordinatorConfig>,
 }
 
 /// Why a configuration cannot be used.
@@ -499,6 +534,40 @@ impl AgentConfig {
             }
             _ => None,
         };
+        let coordinator = match kind {
+            RobotKind::Uav => None,
+            RobotKind::Ugv => {
+                let raw_c = raw.coordinator.clone().unwrap_or_default();
+                let period_s = raw_c.period_s.unwrap_or(1.0);
+                if !period_s.is_finite() || period_s <= 0.0 {
+                    return Err(invalid(
+                        "coordinator.period_s",
+                        period_s,
+                        "must be finite and > 0",
+                    ));
+                }
+                let start_after_s = raw_c.start_after_s.unwrap_or(0.5);
+                if !start_after_s.is_finite() || !(0.0..=3600.0).contains(&start_after_s) {
+                    return Err(invalid(
+                        "coordinator.start_after_s",
+                        start_after_s,
+                        "must be finite and in [0, 3600]",
+                    ));
+                }
+                let clustering = raw_c.clustering.unwrap_or_default();
+                clustering.validate().map_err(|e| ConfigError::Invalid {
+                    field: "coordinator.clustering".into(),
+                    value: e.to_string(),
+                    requirement: "a valid clustering configuration",
+                })?;
+                Some(CoordinatorConfig {
+                    candidate: raw_c.candidate.unwrap_or(true),
+                    period_s,
+                    start_after: Duration::from_secs_f64(start_after_s),
+                    clustering,
+                })
+            }
+        };
         Ok(Self {
             id,
             kind,
@@ -516,6 +585,7 @@ impl AgentConfig {
             limits,
             ugv,
             wheels,
+            coordinator,
         })
     }
 }

@@ -62,7 +62,10 @@ fn a_wheel_speed_setpoint_is_the_inverse_kinematics_of_the_body_velocity() {
         panic!("not wheel speeds");
     };
     let body = omni_forward(&geom, rad_s);
-    assert!((body - Vec3::new(0.08, -0.06, 0.0)).norm() < 1e-12, "{body:?}");
+    assert!(
+        (body - Vec3::new(0.08, -0.06, 0.0)).norm() < 1e-12,
+        "{body:?}"
+    );
     // Stopping is zero wheel speed.
     let stop = to_robot_cmd(Mode::Stop, RobotKind::Ugv, Some(&out));
     assert_eq!(

@@ -166,6 +166,11 @@ pub struct ElectionConfig {
     pub candidate: bool,
     /// A leader republishes at least this often (the clustering period).
     pub publish_period: Duration,
+    /// No self-election before this time: a node that just started first
+    /// learns the live candidates and the current term (liveliness history,
+    /// the next assignment) instead of grabbing a term-1 leadership that
+    /// would only be refuted. Zero in lockstep, where views are exact.
+    pub start_after: Duration,
 }
 
 /// The node's role.
@@ -310,7 +315,7 @@ impl Election {
                 });
                 self.role = Role::Follower;
             }
-            Role::Follower if me_best => {
+            Role::Follower if me_best && self.now >= self.config.start_after => {
                 let term = self.highest.as_ref().map_or(1, |h| h.term + 1);
                 self.highest = Some(Epoch::new(term, self.config.me.clone()));
                 self.role = Role::Leader { term };
@@ -332,6 +337,7 @@ mod tests {
             me: me.into(),
             candidate: true,
             publish_period: PERIOD,
+            start_after: Duration::ZERO,
         })
     }
 
@@ -365,11 +371,33 @@ mod tests {
     }
 
     #[test]
+    fn no_self_election_before_start_after() {
+        let mut n = Election::new(ElectionConfig {
+            me: "ugv1".into(),
+            candidate: true,
+            publish_period: PERIOD,
+            start_after: ms(300),
+        });
+        assert_eq!(n.handle(Event::Tick(ms(0))), vec![]);
+        assert_eq!(n.handle(Event::Tick(ms(299))), vec![]);
+        // Learning the current term first means outbidding it.
+        n.handle(Event::AssignmentSeen(Epoch::new(6, "ugv2")));
+        assert_eq!(
+            n.handle(Event::Tick(ms(300))),
+            vec![
+                Action::BecomeLeader { term: 7 },
+                Action::Publish { term: 7 }
+            ]
+        );
+    }
+
+    #[test]
     fn a_non_candidate_never_leads() {
         let mut n = Election::new(ElectionConfig {
             me: "ugv1".into(),
             candidate: false,
             publish_period: PERIOD,
+            start_after: Duration::ZERO,
         });
         assert_eq!(n.handle(Event::Tick(ms(0))), vec![]);
         assert_eq!(n.handle(Event::CandidateUp("ugv2".into())), vec![]);
@@ -570,6 +598,7 @@ mod properties {
                         me: id.clone(),
                         candidate: true,
                         publish_period: Duration::from_millis(100),
+                        start_after: Duration::ZERO,
                     }))
                 })
                 .collect();
@@ -650,6 +679,7 @@ mod properties {
                             me: self.ids[a].clone(),
                             candidate: true,
                             publish_period: Duration::from_millis(100),
+                            start_after: Duration::ZERO,
                         })),
                     };
                     self.last_highest[a] = 0;

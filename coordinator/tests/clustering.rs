@@ -520,3 +520,35 @@ fn same_seed_same_outputs_other_seed_other_outputs() {
     let (_, s2) = ring_run(ClusterRule::Stable(StableParams::default()), 42);
     assert_eq!(s1, s2);
 }
+
+/// A new coordinator that adopts the fleet's current assignment continues
+/// from it: the first update is not a reconfiguration (E_m is finite), even
+/// when the adopted split is not what a fresh start would choose, as long
+/// as the alternative does not beat it by the margin.
+#[test]
+fn an_adopted_assignment_is_continued_not_restarted() {
+    let ugvs = vec![ent("g1", 1.0, -1.0, 0.0), ent("g2", 11.0, -1.0, 0.0)];
+    let uavs = two_groups();
+    // The natural split, adopted: kept, finite E_m.
+    let mut c = clusterer(stable(4, 0.5, 0.0), 3);
+    c.adopt(&[
+        ("g1".into(), ids(&["a", "b"])),
+        ("g2".into(), ids(&["c", "d"])),
+    ]);
+    let u = c.update(0.0, &ugvs, &uavs);
+    assert!(!u.reconfigured, "{u:?}");
+    assert!(u.e_maintain.is_finite());
+    assert_eq!(members(&u, "g1"), ids(&["a", "b"]));
+    // A poor split, adopted with a margin larger than its excess: kept too.
+    let mut c = clusterer(stable(4, 100.0, 0.0), 3);
+    c.adopt(&[
+        ("g1".into(), ids(&["a", "c"])),
+        ("g2".into(), ids(&["b", "d"])),
+    ]);
+    let u = c.update(0.0, &ugvs, &uavs);
+    assert!(!u.reconfigured);
+    assert_eq!(members(&u, "g2"), ids(&["b", "d"]));
+    // Without adoption the same clusterer starts over: a reconfiguration.
+    let mut fresh = clusterer(stable(4, 100.0, 0.0), 3);
+    assert!(fresh.update(0.0, &ugvs, &uavs).reconfigured);
+}

@@ -7,7 +7,7 @@
 //! keys), so the key shape is defined in one place and tested against
 //! Zenoh's own key-expression parser.
 //!
-//! | builder | key (after `flockmesh/v1/<fleet>/`) | payload |
+//! | builder | key (after `flockmesh/v2/<fleet>/`) | payload |
 //! |---|---|---|
 //! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
 //! | [`Keys::robot_state`] | `robot/<id>/state` | [`RobotState`](crate::RobotState) |
@@ -34,7 +34,7 @@ pub const KEY_ROOT: &str = "flockmesh";
 
 /// The wire version chunk. Bump it with any change of a message layout
 /// (field order, field type, variant order) or of a key's shape.
-pub const WIRE_VERSION: &str = "v1";
+pub const WIRE_VERSION: &str = "v2";
 
 /// The topic of a concrete key, with the ids it carries.
 ///
@@ -149,7 +149,7 @@ pub enum KeyError {
     UnknownTopic {
         /// The key (truncated for display).
         key: String,
-        /// The part after `flockmesh/v1/<fleet>/`.
+        /// The part after `flockmesh/v2/<fleet>/`.
         rest: String,
     },
     /// An id chunk is not a valid id (wildcards included).
@@ -196,7 +196,7 @@ impl Keys {
         &self.fleet
     }
 
-    /// `flockmesh/v1/<fleet>`, the prefix of every key of the fleet.
+    /// `flockmesh/v2/<fleet>`, the prefix of every key of the fleet.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
@@ -399,34 +399,34 @@ mod tests {
     fn builders_spell_the_documented_keys() {
         let k = keys();
         let id = AgentId::new("uav-1").unwrap();
-        assert_eq!(k.prefix(), "flockmesh/v1/lund");
-        assert_eq!(k.pose(&id), "flockmesh/v1/lund/pose/uav-1");
-        assert_eq!(k.robot_state(&id), "flockmesh/v1/lund/robot/uav-1/state");
-        assert_eq!(k.robot_cmd(&id), "flockmesh/v1/lund/robot/uav-1/cmd");
-        assert_eq!(k.goal(), "flockmesh/v1/lund/goal");
-        assert_eq!(k.obstacles(), "flockmesh/v1/lund/obstacles");
+        assert_eq!(k.prefix(), "flockmesh/v2/lund");
+        assert_eq!(k.pose(&id), "flockmesh/v2/lund/pose/uav-1");
+        assert_eq!(k.robot_state(&id), "flockmesh/v2/lund/robot/uav-1/state");
+        assert_eq!(k.robot_cmd(&id), "flockmesh/v2/lund/robot/uav-1/cmd");
+        assert_eq!(k.goal(), "flockmesh/v2/lund/goal");
+        assert_eq!(k.obstacles(), "flockmesh/v2/lund/obstacles");
         let ob = ObstacleId::new("pillar").unwrap();
-        assert_eq!(k.obstacle(&ob), "flockmesh/v1/lund/obstacle/pillar");
-        assert_eq!(k.candidate(&id), "flockmesh/v1/lund/coord/candidate/uav-1");
-        assert_eq!(k.assignment(), "flockmesh/v1/lund/coord/assignment");
-        assert_eq!(k.estop(), "flockmesh/v1/lund/estop");
-        assert_eq!(k.telemetry(&id), "flockmesh/v1/lund/telemetry/uav-1");
-        assert_eq!(k.sim_clock(), "flockmesh/v1/lund/sim/clock");
-        assert_eq!(k.all_poses(), "flockmesh/v1/lund/pose/*");
-        assert_eq!(k.all_robot_states(), "flockmesh/v1/lund/robot/*/state");
-        assert_eq!(k.all_robot_cmds(), "flockmesh/v1/lund/robot/*/cmd");
-        assert_eq!(k.all_obstacles(), "flockmesh/v1/lund/obstacle/*");
-        assert_eq!(k.all_candidates(), "flockmesh/v1/lund/coord/candidate/*");
-        assert_eq!(k.all_telemetry(), "flockmesh/v1/lund/telemetry/*");
-        assert_eq!(k.alive(&id), "flockmesh/v1/lund/alive/uav-1");
-        assert_eq!(k.all_alive(), "flockmesh/v1/lund/alive/*");
-        assert_eq!(k.fleet_wildcard(), "flockmesh/v1/lund/**");
+        assert_eq!(k.obstacle(&ob), "flockmesh/v2/lund/obstacle/pillar");
+        assert_eq!(k.candidate(&id), "flockmesh/v2/lund/coord/candidate/uav-1");
+        assert_eq!(k.assignment(), "flockmesh/v2/lund/coord/assignment");
+        assert_eq!(k.estop(), "flockmesh/v2/lund/estop");
+        assert_eq!(k.telemetry(&id), "flockmesh/v2/lund/telemetry/uav-1");
+        assert_eq!(k.sim_clock(), "flockmesh/v2/lund/sim/clock");
+        assert_eq!(k.all_poses(), "flockmesh/v2/lund/pose/*");
+        assert_eq!(k.all_robot_states(), "flockmesh/v2/lund/robot/*/state");
+        assert_eq!(k.all_robot_cmds(), "flockmesh/v2/lund/robot/*/cmd");
+        assert_eq!(k.all_obstacles(), "flockmesh/v2/lund/obstacle/*");
+        assert_eq!(k.all_candidates(), "flockmesh/v2/lund/coord/candidate/*");
+        assert_eq!(k.all_telemetry(), "flockmesh/v2/lund/telemetry/*");
+        assert_eq!(k.alive(&id), "flockmesh/v2/lund/alive/uav-1");
+        assert_eq!(k.all_alive(), "flockmesh/v2/lund/alive/*");
+        assert_eq!(k.fleet_wildcard(), "flockmesh/v2/lund/**");
     }
 
     #[test]
     fn parse_rejects_foreign_keys_with_the_reason() {
         assert!(matches!(
-            parse_key("other/v1/lund/goal"),
+            parse_key("other/v2/lund/goal"),
             Err(KeyError::NotFlockmesh { .. })
         ));
         assert_eq!(
@@ -437,13 +437,13 @@ mod tests {
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v1"),
+            parse_key("flockmesh/v2"),
             Err(KeyError::BadFleet {
                 source: IdError::Empty { .. },
                 ..
             })
         ));
-        let err = parse_key("flockmesh/v1/lund/pose/*").unwrap_err();
+        let err = parse_key("flockmesh/v2/lund/pose/*").unwrap_err();
         assert!(
             matches!(
                 &err,
@@ -455,22 +455,22 @@ mod tests {
             "{err}"
         );
         assert_eq!(
-            parse_key("flockmesh/v1/lund/pose/a/b"),
+            parse_key("flockmesh/v2/lund/pose/a/b"),
             Err(KeyError::UnknownTopic {
-                key: "flockmesh/v1/lund/pose/a/b".into(),
+                key: "flockmesh/v2/lund/pose/a/b".into(),
                 rest: "pose/a/b".into()
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v1/lund"),
+            parse_key("flockmesh/v2/lund"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v1/lund/goal/"),
+            parse_key("flockmesh/v2/lund/goal/"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v1/lund/robot/x/odom"),
+            parse_key("flockmesh/v2/lund/robot/x/odom"),
             Err(KeyError::UnknownTopic { .. })
         ));
     }

@@ -35,7 +35,7 @@
 //!     yaw_rad: 1.5,
 //! };
 //! let bytes = encode(&pose)?;
-//! assert_eq!(keys.pose(&me), "flockmesh/v1/lund/pose/uav-1");
+//! assert_eq!(keys.pose(&me), "flockmesh/v2/lund/pose/uav-1");
 //! assert_eq!(decode::<Pose>(&bytes)?, pose);
 //!
 //! // A NaN never reaches the wire, and the error names the field.
@@ -58,9 +58,9 @@ pub mod reject;
 pub use id::{AgentId, FleetName, IdError, ObstacleId};
 pub use keys::{parse_key, KeyError, Keys, ParsedKey, Topic};
 pub use messages::{
-    Assignment, ClusterMsg, CmdMode, Estop, Goal, Header, Message, Obstacle, Obstacles,
-    OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock, Stamp,
-    Telemetry, Waypoint,
+    Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, Goal, Header, Message, Obstacle,
+    Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,
+    Stamp, Telemetry, Waypoint,
 };
 pub use validate::{ValidationError, Violation};
 pub use wire::{decode, encode, DecodeError, DecodeErrorKind, EncodeError};

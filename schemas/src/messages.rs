@@ -303,6 +303,18 @@ pub struct Telemetry {
     pub compute_us: u32,
     /// Samples dropped as malformed so far (see [`reject`](crate::reject)).
     pub dropped_samples: u64,
+    /// UGVs: the assignment this step followed, by its epoch (fencing makes
+    /// it non-decreasing); `None` for UAVs and before the first one.
+    pub assignment: Option<AssignmentRef>,
+}
+
+/// Which assignment: its term and leader (the fencing epoch).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct AssignmentRef {
+    /// The election term.
+    pub term: u64,
+    /// The leader that computed it.
+    pub leader: AgentId,
 }
 
 /// The simbridge's lockstep clock. Key: `sim/clock`.

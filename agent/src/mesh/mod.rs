@@ -38,6 +38,7 @@ use crate::config::{AgentConfig, Timing};
 use crate::coupling;
 use crate::law::{self, Neighbour, Vec3};
 use crate::runtime::command::{to_robot_cmd, CmdValues};
+use crate::runtime::coord::{Coord, CoordOut};
 use crate::runtime::failsafe::{Decision, Mode, Supervisor, SupervisorConfig};
 use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
 use crate::step::{Controller, RobotKind, StepInput, StepOutput};
@@ -79,6 +80,8 @@ enum Input {
         bytes: Vec<u8>,
     },
     AliveGone(String),
+    /// A `coord/candidate/<id>` token appeared (`true`) or went.
+    Candidate(String, bool),
     Query(Served, Query),
 }
 
@@ -90,12 +93,24 @@ enum Served {
     Obstacles,
 }
 
-/// A lockstep tick waiting for its neighbours' poses.
+/// A lockstep tick waiting for its neighbours' poses (and, for a UGV on a
+/// clustering tick, for the leader's assignment of the tick).
 struct Pending {
     clock: SimClock,
     needed: u64,
     roster: Vec<String>,
     deadline: Instant,
+    /// The coordinator already ran for this tick.
+    coord_done: bool,
+}
+
+/// What a leader clusters: every UGV (itself included) and every UAV it
+/// knows of, with the time and the stamp for the assignment.
+struct ClusterInputs {
+    now_s: f64,
+    stamp: Stamp,
+    ugvs: Vec<(String, Vec3)>,
+    uavs: Vec<(String, Vec3)>,
 }
 
 /// `(variant, value)`: stamps of one kind compare by value.
@@ -161,7 +176,13 @@ struct Agent<D: RobotDriver> {
     own: Option<RobotState>,
     goal: Option<flockmesh_schemas::Goal>,
     obstacles: Option<Obstacles>,
-    assignment: Option<Assignment>,
+    /// UGVs: the embedded coordinator (election, clustering, fencing).
+    coord: Option<Coord>,
+    assignment_pub: Option<zenoh::pubsub::Publisher<'static>>,
+    /// Elected since the last publish decision (lockstep publishes at once).
+    elected_pending: bool,
+    /// The election asked for an assignment with this term.
+    publish_pending: Option<u64>,
     last_pose: Option<Pose>,
     pending: Option<Pending>,
     last_clock_tick: Option<u64>,
@@ -218,6 +239,17 @@ impl<D: RobotDriver> Agent<D> {
                     info!(neighbour = %id, "neighbour left (liveliness token gone)");
                 }
                 self.buffer.remove(&id);
+                Ok(())
+            }
+            Input::Candidate(id, up) => {
+                // Lockstep takes its views from the clock's roster instead,
+                // so every agent changes them at the same tick.
+                if self.config.timing == Timing::Realtime {
+                    if let Some(c) = self.coord.as_mut() {
+                        let outs = c.candidate(&id, up);
+                        self.coord_outs(outs).await?;
+                    }
+                }
                 Ok(())
             }
             Input::Query(served, query) => self.answer(served, query).await,
@@ -285,13 +317,13 @@ impl<D: RobotDriver> Agent<D> {
                 Ok(())
             }
             Source::Assignment => {
+                if self.coord.is_none() {
+                    return Ok(()); // UAVs follow no assignment
+                }
                 if let Some(a) = self.decode::<Assignment>(key, bytes) {
-                    let keep = self
-                        .assignment
-                        .as_ref()
-                        .is_none_or(|cur| a.term >= cur.term);
-                    if keep {
-                        self.assignment = Some(a);
+                    if let Some(c) = self.coord.as_mut() {
+                        let outs = c.assignment(a);
+                        self.coord_outs(outs).await?;
                     }
                 }
                 Ok(())
@@ -327,6 +359,100 @@ impl<D: RobotDriver> Agent<D> {
         match self.config.timing {
             Timing::Lockstep => self.last_clock_tick.unwrap_or(0),
             Timing::Realtime => self.loop_tick,
+        }
+    }
+
+    /// Carries out the coordinator's outputs; publishing a computed
+    /// assignment is left to the caller (it has the positions).
+    async fn coord_outs(&mut self, outs: Vec<CoordOut>) -> anyhow::Result<()> {
+        for out in outs {
+            match out {
+                CoordOut::Elected { term } => {
+                    info!(term, "elected coordinator");
+                    self.elected_pending = true;
+                }
+                CoordOut::SteppedDown { term, why } => {
+                    info!(term, ?why, "stepped down as coordinator");
+                    self.elected_pending = false;
+                    self.publish_pending = None;
+                }
+                CoordOut::PublishDue { term } => self.publish_pending = Some(term),
+                CoordOut::Applied(epoch) => debug!(%epoch, "following a new assignment"),
+                CoordOut::Stale {
+                    seen,
+                    highest,
+                    refutation,
+                } => {
+                    debug!(%seen, %highest, "stale assignment dropped");
+                    if let Some(a) = refutation {
+                        info!(%seen, %highest, "refuting a stale leader");
+                        self.publish_assignment(&a).await?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    async fn publish_assignment(&mut self, a: &Assignment) -> anyhow::Result<()> {
+        let bytes = match encode(a) {
+            Ok(b) => b,
+            Err(e) => {
+                warn!(%e, "assignment not encodable (too many clusters or members?)");
+                return Ok(());
+            }
+        };
+        if let Some(p) = &self.assignment_pub {
+            p.put(bytes)
+                .await
+                .map_err(zerr("publishing the assignment"))?;
+        }
+        Ok(())
+    }
+
+    /// As leader: cluster `inputs` and publish (the pending flags clear).
+    async fn publish_computed(&mut self, inputs: &ClusterInputs) -> anyhow::Result<()> {
+        self.elected_pending = false;
+        self.publish_pending = None;
+        let Some(c) = self.coord.as_mut() else {
+            return Ok(());
+        };
+        let Some(term) = c.highest().map(|h| h.term) else {
+            return Ok(());
+        };
+        let Some(a) = c.compute(term, inputs.now_s, inputs.stamp, &inputs.ugvs, &inputs.uavs)
+        else {
+            return Ok(());
+        };
+        trace!(
+            term,
+            clusters = a.clusters.len(),
+            "publishing an assignment"
+        );
+        self.publish_assignment(&a).await
+    }
+
+    /// The clustering inputs from `others` and the own position `own`.
+    fn cluster_inputs(
+        &self,
+        others: &[(String, PoseSample)],
+        own: Vec3,
+        now_s: f64,
+        stamp: Stamp,
+    ) -> ClusterInputs {
+        let mut ugvs = vec![(self.config.id.as_str().to_owned(), own)];
+        let mut uavs = Vec::new();
+        for (id, s) in others {
+            match s.kind {
+                RobotKind::Ugv => ugvs.push((id.clone(), s.q)),
+                RobotKind::Uav => uavs.push((id.clone(), s.q)),
+            }
+        }
+        ClusterInputs {
+            now_s,
+            stamp,
+            ugvs,
+            uavs,
         }
     }
 
@@ -423,6 +549,18 @@ impl<D: RobotDriver> Agent<D> {
         let t = clock.tick;
         if let Some(state) = self.own.clone() {
             self.publish_pose(&state, Stamp::Tick(t)).await?;
+            // Our own pose by tick too: a leader clusters every robot's
+            // position of the same (possibly delayed) tick.
+            let own = PoseSample {
+                kind: self.config.kind,
+                q: Vec3::from(state.q),
+                p: Vec3::from(state.p),
+                yaw_rad: state.yaw_rad,
+                seq: self.seq_pose,
+                stamp: Stamp::Tick(t),
+            };
+            let me = self.config.id.as_str().to_owned();
+            self.buffer.insert(&me, t, own);
         }
         let needed = t.saturating_sub(self.config.neighbour_delay_ticks);
         let roster = clock
@@ -435,6 +573,7 @@ impl<D: RobotDriver> Agent<D> {
             needed,
             roster,
             deadline: Instant::now() + self.config.lockstep_timeout,
+            coord_done: false,
         });
         self.try_finish_tick(false).await
     }
@@ -454,6 +593,18 @@ impl<D: RobotDriver> Agent<D> {
         if !missing.is_empty() && !timed_out {
             return Ok(());
         }
+        let others: Vec<(String, PoseSample)> = p
+            .roster
+            .iter()
+            .filter(|id| id.as_str() != self.config.id.as_str())
+            .filter_map(|id| self.buffer.get(id, p.needed).map(|s| (id.clone(), *s)))
+            .collect();
+        if !p.coord_done {
+            self.lockstep_coord(&others).await?;
+        }
+        if !timed_out && self.awaiting_assignment() {
+            return Ok(());
+        }
         let Some(p) = self.pending.take() else {
             return Ok(());
         };
@@ -465,15 +616,73 @@ impl<D: RobotDriver> Agent<D> {
                 "lockstep timeout: proceeding without"
             );
         }
-        let others: Vec<(String, PoseSample)> = p
-            .roster
-            .iter()
-            .filter(|id| id.as_str() != self.config.id.as_str())
-            .filter_map(|id| self.buffer.get(id, p.needed).map(|s| (id.clone(), *s)))
-            .collect();
         let stamp = Stamp::Tick(p.clock.tick);
         self.control_step(p.clock.tick, p.clock.dt_s, &others, stamp)
             .await
+    }
+
+    /// Lockstep, once per tick when the poses are in: the election sees the
+    /// roster's UGVs as the live candidates, and a leader publishes on
+    /// every clustering tick (and at once when just elected), from the
+    /// same positions and at the same ticks as the pure runner.
+    async fn lockstep_coord(&mut self, others: &[(String, PoseSample)]) -> anyhow::Result<()> {
+        let Some(p) = self.pending.as_mut() else {
+            return Ok(());
+        };
+        p.coord_done = true;
+        let (tick, t_s, dt_s, needed) = (p.clock.tick, p.clock.t_s, p.clock.dt_s, p.needed);
+        let Some(c) = self.coord.as_mut() else {
+            return Ok(());
+        };
+        let live: std::collections::BTreeSet<String> = others
+            .iter()
+            .filter(|(_, s)| s.kind == RobotKind::Ugv)
+            .map(|(id, _)| id.clone())
+            .collect();
+        let mut outs = c.set_candidates(&live);
+        outs.extend(c.tick(Duration::from_secs_f64(t_s.max(0.0))));
+        self.coord_outs(outs).await?;
+        let cluster_tick = tick % self.period_ticks(dt_s) == 0;
+        let leading = self.coord.as_ref().is_some_and(Coord::is_leader);
+        let due = leading && (cluster_tick || self.elected_pending);
+        self.publish_pending = None;
+        if due {
+            let me = self.config.id.as_str().to_owned();
+            let own = match (self.buffer.get(&me, needed), &self.own) {
+                (Some(s), _) => s.q,
+                (None, Some(state)) => Vec3::from(state.q),
+                (None, None) => return Ok(()),
+            };
+            let inputs = self.cluster_inputs(others, own, t_s, Stamp::Tick(tick));
+            self.publish_computed(&inputs).await?;
+        }
+        Ok(())
+    }
+
+    /// The clustering period in ticks of `dt_s` (at least 1).
+    fn period_ticks(&self, dt_s: f64) -> u64 {
+        let period_s = self.config.coordinator.as_ref().map_or(1.0, |c| c.period_s);
+        ((period_s / dt_s).round() as u64).max(1)
+    }
+
+    /// Lockstep: a following UGV on a clustering tick has not yet received
+    /// the expected leader's assignment of this tick.
+    fn awaiting_assignment(&self) -> bool {
+        let (Some(p), Some(c)) = (&self.pending, &self.coord) else {
+            return false;
+        };
+        if c.is_leader() || p.clock.tick % self.period_ticks(p.clock.dt_s) != 0 {
+            return false;
+        }
+        let Some(leader) = c.expected_leader() else {
+            return false;
+        };
+        if leader == self.config.id.as_str() {
+            return false;
+        }
+        !c.applied().is_some_and(|a| {
+            a.leader.as_str() == leader && a.header.stamp == Stamp::Tick(p.clock.tick)
+        })
     }
 
     /// Realtime: one timer period.
@@ -491,6 +700,19 @@ impl<D: RobotDriver> Agent<D> {
             .into_iter()
             .filter_map(|(id, _)| self.table.get(&id).map(|e| (id, e.pose)))
             .collect();
+        if let Some(c) = self.coord.as_mut() {
+            let outs = c.tick(now);
+            self.coord_outs(outs).await?;
+            let leading = self.coord.as_ref().is_some_and(Coord::is_leader);
+            if leading && (self.publish_pending.is_some() || self.elected_pending) {
+                if let Some(state) = &self.own {
+                    let own = Vec3::from(state.q);
+                    let stamp = Stamp::UnixNanos(unix_nanos());
+                    let inputs = self.cluster_inputs(&others, own, now.as_secs_f64(), stamp);
+                    self.publish_computed(&inputs).await?;
+                }
+            }
+        }
         let dt = 1.0 / self.config.rate_hz;
         self.control_step(self.loop_tick, dt, &others, Stamp::UnixNanos(unix_nanos()))
             .await
@@ -543,6 +765,7 @@ impl<D: RobotDriver> Agent<D> {
             loop_period_us: micros(period),
             compute_us: micros(compute),
             dropped_samples: self.rejects.total(),
+            assignment: self.coord.as_ref().and_then(Coord::applied_ref),
         };
         match encode(&telemetry) {
             Ok(bytes) => self
@@ -575,8 +798,9 @@ impl<D: RobotDriver> Agent<D> {
             (RobotKind::Ugv, Some(coupling_cfg)) => {
                 let me = self.config.id.as_str();
                 let members: Vec<(Vec3, Vec3)> = self
-                    .assignment
+                    .coord
                     .as_ref()
+                    .and_then(Coord::applied)
                     .and_then(|a| a.clusters.iter().find(|c| c.ugv.as_str() == me))
                     .map(|c| {
                         c.members
@@ -717,6 +941,17 @@ async fn run_inner(
         .await
         .map_err(zerr("declaring the telemetry publisher"))?;
 
+    let assignment_pub = match &config.coordinator {
+        Some(_) => Some(
+            session
+                .declare_publisher(keys.assignment())
+                .congestion_control(congestion)
+                .await
+                .map_err(zerr("declaring the assignment publisher"))?,
+        ),
+        None => None,
+    };
+
     let mut subscribers = Vec::new();
     for (source, key) in [
         (Source::State, driver.state_key().to_owned()),
@@ -758,6 +993,21 @@ async fn run_inner(
         })
         .await
         .map_err(zerr("subscribing to liveliness"))?;
+    let cand_tx = tx.clone();
+    let candidate_sub = session
+        .liveliness()
+        .declare_subscriber(keys.all_candidates())
+        .history(true)
+        .callback(move |sample: zenoh::sample::Sample| {
+            if let Ok(parsed) = parse_key(sample.key_expr().as_str()) {
+                if let Topic::Candidate { id } = parsed.topic {
+                    let up = sample.kind() == SampleKind::Put;
+                    let _ = cand_tx.send(Input::Candidate(id.as_str().to_owned(), up));
+                }
+            }
+        })
+        .await
+        .map_err(zerr("subscribing to the candidates"))?;
     let epoch = Instant::now();
     let mut agent = Agent {
         controller: config.controller()?,
@@ -782,7 +1032,13 @@ async fn run_inner(
         own: None,
         goal: None,
         obstacles: None,
-        assignment: None,
+        coord: config
+            .coordinator
+            .as_ref()
+            .map(|c| Coord::new(id.clone(), c, config.timing == Timing::Lockstep)),
+        assignment_pub,
+        elected_pending: false,
+        publish_pending: None,
         last_pose: None,
         pending: None,
         last_clock_tick: None,
@@ -816,6 +1072,18 @@ async fn run_inner(
         queryables.push(q);
     }
 
+    // The candidate token first: whoever sees us alive can already see
+    // whether we stand for election.
+    let candidate_token = match &agent.config.coordinator {
+        Some(c) if c.candidate => Some(
+            session
+                .liveliness()
+                .declare_token(keys.candidate(&id))
+                .await
+                .map_err(zerr("declaring the candidate token"))?,
+        ),
+        _ => None,
+    };
     let token = session
         .liveliness()
         .declare_token(keys.alive(&id))
@@ -834,7 +1102,10 @@ async fn run_inner(
             _ = &mut shutdown => break Ok(()),
             input = rx.recv() => {
                 let Some(input) = input else { break Ok(()) };
-                let is_pose = matches!(input, Input::Sample { source: Source::Pose, .. });
+                let is_pose = matches!(
+                    input,
+                    Input::Sample { source: Source::Pose | Source::Assignment, .. }
+                );
                 if let Err(e) = agent.handle(input).await {
                     break Err(e);
                 }
@@ -872,9 +1143,17 @@ async fn run_inner(
         driver,
         pose_pub,
         telemetry_pub,
+        assignment_pub,
         ..
     } = agent;
     let _ = token.undeclare().await;
+    if let Some(t) = candidate_token {
+        let _ = t.undeclare().await;
+    }
+    let _ = candidate_sub.undeclare().await;
+    if let Some(p) = assignment_pub {
+        let _ = p.undeclare().await;
+    }
     let _ = alive_sub.undeclare().await;
     for s in subscribers {
         let _ = s.undeclare().await;

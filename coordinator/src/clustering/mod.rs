@@ -450,6 +450,40 @@ impl Clusterer {
         self.last_switch_s
     }
 
+    /// Takes `clusters` (UGV id → member UAV ids) as the current
+    /// configuration, as if an update had adopted it: a newly elected
+    /// coordinator continues from the assignment the fleet follows instead
+    /// of starting over (which would count as a reconfiguration and could
+    /// reshuffle every UGV). The hold timer and the RNG are kept. Duplicate
+    /// UGV ids keep the first entry; a UAV listed twice stays in the first
+    /// cluster that lists it.
+    pub fn adopt(&mut self, clusters: &[(String, Vec<String>)]) {
+        let mut by_ugv: std::collections::BTreeMap<&str, &[String]> =
+            std::collections::BTreeMap::new();
+        for (ugv, members) in clusters {
+            by_ugv.entry(ugv.as_str()).or_insert(members.as_slice());
+        }
+        let mut placed = std::collections::BTreeSet::new();
+        let mut ugv_ids = Vec::with_capacity(by_ugv.len());
+        let mut parts = Vec::with_capacity(by_ugv.len());
+        for (ugv, members) in by_ugv {
+            ugv_ids.push(ugv.to_string());
+            let mut m: Vec<String> = members
+                .iter()
+                .filter(|id| placed.insert(id.as_str()))
+                .cloned()
+                .collect();
+            m.sort();
+            parts.push(m);
+        }
+        let owner = (0..ugv_ids.len()).collect();
+        self.current = Some(Configuration {
+            ugv_ids,
+            clusters: parts,
+            owner,
+        });
+    }
+
     /// One step of Algorithm 1: repair the current configuration for the
     /// new input, compute an alternative, decide by the rule, and return
     /// the adopted configuration with both energies.

@@ -3,9 +3,9 @@
 
 use flockmesh_schemas::limits;
 use flockmesh_schemas::{
-    AgentId, Assignment, ClusterMsg, CmdMode, Estop, FleetName, Goal, Header, Obstacle, ObstacleId,
-    Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,
-    Stamp, Telemetry, Waypoint,
+    AgentId, Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, FleetName, Goal, Header,
+    Obstacle, ObstacleId, Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState,
+    Setpoint, Shape, SimClock, Stamp, Telemetry, Waypoint,
 };
 use proptest::prelude::*;
 
@@ -157,6 +157,10 @@ pub fn telemetry() -> Telemetry {
         loop_period_us: 20_000,
         compute_us: 150,
         dropped_samples: 2,
+        assignment: Some(AssignmentRef {
+            term: 3,
+            leader: id("ugv-1"),
+        }),
     }
 }
 
@@ -379,9 +383,10 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
         any::<u32>(),
         any::<u32>(),
         any::<u64>(),
+        proptest::option::of((any::<u64>(), agent_id())),
     )
         .prop_map(
-            |(header, mode, t, neighbours, loop_period_us, compute_us, dropped_samples)| {
+            |(header, mode, t, neighbours, loop_period_us, compute_us, dropped_samples, a)| {
                 Telemetry {
                     header,
                     mode,
@@ -397,6 +402,7 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
                     loop_period_us,
                     compute_us,
                     dropped_samples,
+                    assignment: a.map(|(term, leader)| AssignmentRef { term, leader }),
                 }
             },
         )

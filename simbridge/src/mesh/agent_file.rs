@@ -34,6 +34,8 @@ pub struct AgentTimeouts {
     pub hold_after_s: f64,
     /// `stop_after_s`.
     pub stop_after_s: f64,
+    /// `coordinator.start_after_s` (realtime: let liveliness settle first).
+    pub start_after_s: f64,
 }
 
 impl Default for AgentTimeouts {
@@ -43,6 +45,7 @@ impl Default for AgentTimeouts {
             staleness_s: 0.5,
             hold_after_s: 0.5,
             stop_after_s: 2.0,
+            start_after_s: 0.5,
         }
     }
 }
@@ -65,6 +68,18 @@ struct AgentFile {
     limits: LimitsFile,
     #[serde(skip_serializing_if = "Option::is_none")]
     ugv: Option<UgvFile>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    coordinator: Option<CoordinatorFile>,
+}
+
+/// `[coordinator]`: every UGV stands for election and, as leader, clusters
+/// exactly as the pure runner does (same rule, period and seed).
+#[derive(Serialize)]
+struct CoordinatorFile {
+    candidate: bool,
+    period_s: f64,
+    start_after_s: f64,
+    clustering: flockmesh_coordinator::clustering::ClusterConfig,
 }
 
 #[derive(Serialize)]
@@ -183,6 +198,19 @@ pub fn render(
                 angle_deg: u.angle_deg,
                 peer_radius: u.peer_radius,
                 command: u.command,
+            }),
+            _ => None,
+        },
+        coordinator: match (
+            agent.kind,
+            scenario.ugv(),
+            crate::runner::cluster_config(scenario),
+        ) {
+            (AgentKind::Ugv, Some(u), Some(clustering)) => Some(CoordinatorFile {
+                candidate: true,
+                period_s: u.cluster_period_s,
+                start_after_s: timeouts.start_after_s,
+                clustering,
             }),
             _ => None,
         },

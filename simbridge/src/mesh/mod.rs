@@ -24,6 +24,7 @@
 pub mod agent_file;
 pub mod children;
 pub mod timing;
+pub mod watch;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -31,9 +32,9 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use flockmesh_schemas::{
-    encode, Assignment, ClusterMsg, Estop, Goal as WireGoal, Header, Keys,
-    Obstacle as WireObstacle, Obstacles as WireObstacles, OrientationRef as WireOrientation,
-    RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock, Stamp, Telemetry, Topic,
+    encode, Estop, Goal as WireGoal, Header, Keys, Obstacle as WireObstacle,
+    Obstacles as WireObstacles, OrientationRef as WireOrientation, RobotCmd, RobotKind, RobotState,
+    Setpoint, Shape, SimClock, Stamp, Telemetry, Topic,
 };
 use flockmesh_schemas::{parse_key, AgentId, FleetName, ObstacleId};
 use nix::sys::signal::Signal;
@@ -360,6 +361,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     let mut latest: BTreeMap<String, AgentOutput> = BTreeMap::new();
     let mut latest_tel: BTreeMap<String, Telemetry> = BTreeMap::new();
     let mut periods = timing::PeriodLog::default();
+    let mut coord_watch = watch::CoordWatch::default();
     let first_tick = sim.tick();
     let loop_started = Instant::now();
 
@@ -385,7 +387,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 MeshMode::Lockstep => {
                     bridge.publish_clock(&plan, &roster).await?;
                     let (outputs, missing) = tokio::select! {
-                        r = collect_tick(&mut rx, scenario, &plan, &mut roster, options.tick_timeout, &mut sim, &expected) => r?,
+                        r = collect_tick(&mut rx, scenario, &plan, &mut roster, options.tick_timeout, &mut sim, &expected, &mut coord_watch) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
                     };
                     if !missing.is_empty() {
@@ -402,6 +404,9 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                         match msg {
                             Inbound::Telemetry(id, t) => {
                                 periods.record(&id, t.header.seq, t.loop_period_us);
+                                for e in coord_watch.observe(&id, &t) {
+                                    sim.push_external_event(e);
+                                }
                                 latest_tel.insert(id, t);
                             }
                             Inbound::Cmd(id, cmd) => {
@@ -568,6 +573,7 @@ async fn collect_tick(
     timeout: Duration,
     sim: &mut Simulation<'_>,
     expected: &BTreeSet<String>,
+    coord_watch: &mut watch::CoordWatch,
 ) -> Result<(BTreeMap<String, AgentOutput>, Vec<String>)> {
     let mut waiting: BTreeSet<String> = roster.clone();
     let mut telemetry: BTreeMap<String, Telemetry> = BTreeMap::new();
@@ -598,6 +604,12 @@ async fn collect_tick(
                 changes.push((id, up));
             }
             Some(_) => {}
+        }
+    }
+    // In id order, not arrival order, so events.jsonl is deterministic.
+    for (id, t) in &telemetry {
+        for e in coord_watch.observe(id, t) {
+            sim.push_external_event(e);
         }
     }
     let missing: Vec<String> = waiting.into_iter().collect();
@@ -724,8 +736,9 @@ impl<'a> Bridge<'a> {
         self.put_bytes(key, bytes).await
     }
 
-    /// Steps 1 and 2 of a lockstep tick (also every realtime tick): goal,
-    /// obstacles and assignment when they change, then every robot's state.
+    /// Steps 1 and 2 of a lockstep tick (also every realtime tick): goal and
+    /// obstacles when they change, then every robot's state. (Assignments
+    /// come from the UGV agents' elected coordinator, not from here.)
     async fn publish_tick(
         &mut self,
         sim: &Simulation<'_>,
@@ -785,24 +798,6 @@ impl<'a> Bridge<'a> {
             };
             self.put(self.keys.obstacles(), &msg).await?;
             self.last_obstacles = Some(plan.obstacles.clone());
-        }
-        if plan.cluster_update.is_some() {
-            let clusters = plan
-                .clusters
-                .iter()
-                .map(|c| ClusterMsg {
-                    ugv: self.ids[c.ugv].clone(),
-                    centre: c.centre.as_ref().map_or([0.0; 3], arr),
-                    members: c.members.iter().map(|&m| self.ids[m].clone()).collect(),
-                })
-                .collect();
-            let msg = Assignment {
-                header: self.header(stamp),
-                term: 0,
-                leader: self.me.clone(),
-                clusters,
-            };
-            self.put(self.keys.assignment(), &msg).await?;
         }
         let infos = sim.agent_infos();
         for (i, info) in infos.iter().enumerate() {

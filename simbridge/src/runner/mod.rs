@@ -23,7 +23,7 @@ pub use record::{
     AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
     Run, TickRecord,
 };
-pub use sim::{AgentOutput, Simulation, TickPlan};
+pub use sim::{cluster_config, AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
 use crate::output::{OutputError, RunWriter};

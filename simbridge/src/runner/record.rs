@@ -190,6 +190,24 @@ pub enum EventKind {
         /// The roster ids whose command did not arrive.
         missing: Vec<String>,
     },
+    /// Mesh runs: a UGV follows a different assignment than before (from
+    /// its telemetry): the election term and leader it came from.
+    UgvAssignment {
+        /// The UGV.
+        ugv: String,
+        /// The assignment's term.
+        term: u64,
+        /// The coordinator that computed it.
+        leader: String,
+    },
+    /// Mesh runs: the highest epoch any UGV follows changed: a coordinator
+    /// was elected (or a concurrent one won) and the fleet began to follow it.
+    Coordinator {
+        /// The leader.
+        leader: String,
+        /// Its term.
+        term: u64,
+    },
     /// The run ended.
     RunFinished {
         /// Ticks simulated.

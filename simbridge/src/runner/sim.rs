@@ -43,6 +43,29 @@ use crate::scenario::{
     UgvModelKind, UgvSpec, Vec3,
 };
 
+/// The clustering configuration of `scenario` (`None` without `[ugv]`):
+/// the pure runner's clusterer, and in mesh runs every UGV agent's, so an
+/// elected UGV computes exactly what the pure runner does.
+pub fn cluster_config(scenario: &Scenario) -> Option<ClusterConfig> {
+    let spec = scenario.ugv()?;
+    Some(ClusterConfig {
+        rule: match spec.rule {
+            ClusterRuleSpec::Thesis => ClusterRule::Thesis,
+            ClusterRuleSpec::Stable {
+                restarts,
+                margin_m,
+                hold_time_s,
+            } => ClusterRule::Stable(StableParams {
+                restarts,
+                margin_m,
+                hold_time_s,
+            }),
+        },
+        max_iterations: spec.max_iterations,
+        seed: scenario.seed() ^ CLUSTER_SEED_SALT,
+    })
+}
+
 /// Mixed into the scenario seed for the clusterer's RNG, so that its
 /// k-means++ draws are not the same stream as any agent's noise.
 const CLUSTER_SEED_SALT: u64 = 0x636c_7573_7465_7273; // "clusters"
@@ -284,24 +307,9 @@ impl<'s> Simulation<'s> {
                 noise,
             });
         }
-        let clusterer = match (scenario.ugv(), ugvs.is_empty()) {
-            (Some(spec), false) => Some(Clusterer::new(ClusterConfig {
-                rule: match spec.rule {
-                    ClusterRuleSpec::Thesis => ClusterRule::Thesis,
-                    ClusterRuleSpec::Stable {
-                        restarts,
-                        margin_m,
-                        hold_time_s,
-                    } => ClusterRule::Stable(StableParams {
-                        restarts,
-                        margin_m,
-                        hold_time_s,
-                    }),
-                },
-                max_iterations: spec.max_iterations,
-                seed: scenario.seed() ^ CLUSTER_SEED_SALT,
-            })),
-            _ => None,
+        let clusterer = match ugvs.is_empty() {
+            false => cluster_config(scenario).map(Clusterer::new),
+            true => None,
         };
         let events = vec![Event {
             tick: 0,
