@@ -45,6 +45,7 @@ impl Harness {
             connect: Vec::new(),
             listen: vec![endpoint.clone()],
             no_multicast_scouting: true,
+            lease_ms: None,
         };
         let router = args.open().await.expect("router session");
         Self {

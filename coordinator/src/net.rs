@@ -51,6 +51,12 @@ pub struct ZenohArgs {
     /// Disable multicast scouting (use explicit endpoints instead).
     #[arg(long)]
     pub no_multicast_scouting: bool,
+    /// Link lease (ms): how long a silent peer (paused, cut off) keeps its
+    /// liveliness tokens; keep-alives go out four times per lease. Zenoh's
+    /// default is 10 000, too slow for robots; the field configs use 1000.
+    /// Set it on both ends of a link.
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
+    pub lease_ms: Option<u64>,
 }
 
 impl ZenohArgs {
@@ -63,6 +69,7 @@ impl ZenohArgs {
             connect: vec![endpoint.to_string()],
             listen: Vec::new(),
             no_multicast_scouting: true,
+            lease_ms: None,
         }
     }
 
@@ -88,6 +95,10 @@ impl ZenohArgs {
         }
         if self.no_multicast_scouting {
             out.push("--no-multicast-scouting".into());
+        }
+        if let Some(ms) = self.lease_ms {
+            out.push("--lease-ms".into());
+            out.push(ms.to_string());
         }
         out
     }
@@ -121,6 +132,10 @@ impl ZenohArgs {
         if self.no_multicast_scouting {
             set("scouting/multicast/enabled", "false".into())?;
             set("scouting/delay", "50".into())?;
+        }
+        if let Some(ms) = self.lease_ms {
+            set("transport/link/tx/lease", ms.to_string())?;
+            set("transport/link/tx/keep_alive", "4".into())?;
         }
         Ok(config)
     }
@@ -179,10 +194,27 @@ mod tests {
             connect: vec!["tcp/10.0.0.1:7447".into()],
             listen: vec!["tcp/0.0.0.0:0".into()],
             no_multicast_scouting: true,
+            lease_ms: Some(1000),
         };
         let mut argv = vec!["x".to_string()];
         argv.extend(args.to_cli_args());
         assert_eq!(Cli::parse_from(argv).zenoh, args);
+    }
+
+    #[test]
+    fn the_lease_sets_lease_and_keep_alive() {
+        let args = ZenohArgs {
+            lease_ms: Some(1000),
+            ..ZenohArgs::default()
+        };
+        let config = args.to_config().unwrap();
+        assert_eq!(config.get_json("transport/link/tx/lease").unwrap(), "1000");
+        assert_eq!(
+            config.get_json("transport/link/tx/keep_alive").unwrap(),
+            "4"
+        );
+        let too_short = Cli::try_parse_from(["x", "--lease-ms", "5"]);
+        assert!(too_short.is_err());
     }
 
     #[test]

@@ -98,6 +98,10 @@ struct RunArgs {
     /// Mesh: seconds to wait for every agent's alive token.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     ready_timeout: f64,
+    /// Mesh: Zenoh link lease (ms) for the simbridge and its agents: how
+    /// long a paused agent stays "alive" [default: the field config's 1000].
+    #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
+    lease_ms: Option<u64>,
     /// Mesh lockstep: seconds to wait for one tick's commands.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     tick_timeout: f64,
@@ -243,6 +247,9 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             mesh.listen = args.listen.clone();
             mesh.ready_timeout = seconds("ready-timeout", args.ready_timeout)?;
             mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
+            if let Some(ms) = args.lease_ms {
+                mesh.lease_ms = ms;
+            }
             run_mesh(&scenario, &mesh)
                 .with_context(|| format!("mesh run of {} failed", args.scenario.display()))?
         }

@@ -91,6 +91,8 @@ enum Served {
     Pose,
     Goal,
     Obstacles,
+    /// `coord/assignment`: the assignment this UGV follows.
+    Assignment,
 }
 
 /// A lockstep tick waiting for its neighbours' poses (and, for a UGV on a
@@ -325,6 +327,13 @@ impl<D: RobotDriver> Agent<D> {
                         let outs = c.assignment(a);
                         self.coord_outs(outs).await?;
                     }
+                    // Lockstep: elected (after a refutation) once this
+                    // tick's coordinator step ran: publish for this tick
+                    // now, the followers are waiting for it.
+                    let done = self.pending.as_ref().is_some_and(|p| p.coord_done);
+                    if self.elected_pending && done {
+                        self.lockstep_publish().await?;
+                    }
                 }
                 Ok(())
             }
@@ -458,7 +467,13 @@ impl<D: RobotDriver> Agent<D> {
 
     /// Replies to `pose/<id>` (with `near=x,y,z,r`), `goal` and `obstacles`.
     async fn answer(&mut self, served: Served, query: Query) -> anyhow::Result<()> {
-        let reply: Option<(String, Vec<u8>)> = if served == Served::Goal {
+        let reply: Option<(String, Vec<u8>)> = if served == Served::Assignment {
+            self.coord
+                .as_ref()
+                .and_then(Coord::applied)
+                .map(|a| encode(a).map(|b| (self.keys.assignment(), b)))
+                .transpose()?
+        } else if served == Served::Goal {
             self.goal
                 .as_ref()
                 .map(|g| encode(g).map(|b| (self.keys.goal(), b)))
@@ -630,7 +645,12 @@ impl<D: RobotDriver> Agent<D> {
             return Ok(());
         };
         p.coord_done = true;
-        let (tick, t_s, dt_s, needed) = (p.clock.tick, p.clock.t_s, p.clock.dt_s, p.needed);
+        // Not yet in the simbridge's roster (just restarted): the others do
+        // not count us yet, so neither stand nor lead.
+        if !p.roster.iter().any(|r| r == self.config.id.as_str()) {
+            return Ok(());
+        }
+        let (tick, t_s, dt_s) = (p.clock.tick, p.clock.t_s, p.clock.dt_s);
         let Some(c) = self.coord.as_mut() else {
             return Ok(());
         };
@@ -647,16 +667,32 @@ impl<D: RobotDriver> Agent<D> {
         let due = leading && (cluster_tick || self.elected_pending);
         self.publish_pending = None;
         if due {
-            let me = self.config.id.as_str().to_owned();
-            let own = match (self.buffer.get(&me, needed), &self.own) {
-                (Some(s), _) => s.q,
-                (None, Some(state)) => Vec3::from(state.q),
-                (None, None) => return Ok(()),
-            };
-            let inputs = self.cluster_inputs(others, own, t_s, Stamp::Tick(tick));
-            self.publish_computed(&inputs).await?;
+            self.lockstep_publish().await?;
         }
         Ok(())
+    }
+
+    /// Lockstep, as leader: cluster the pending tick's positions and
+    /// publish stamped with that tick.
+    async fn lockstep_publish(&mut self) -> anyhow::Result<()> {
+        let Some(p) = &self.pending else {
+            return Ok(());
+        };
+        let (tick, t_s, needed) = (p.clock.tick, p.clock.t_s, p.needed);
+        let me = self.config.id.as_str().to_owned();
+        let others: Vec<(String, PoseSample)> = p
+            .roster
+            .iter()
+            .filter(|id| id.as_str() != me)
+            .filter_map(|id| self.buffer.get(id, needed).map(|s| (id.clone(), *s)))
+            .collect();
+        let own = match (self.buffer.get(&me, needed), &self.own) {
+            (Some(s), _) => s.q,
+            (None, Some(state)) => Vec3::from(state.q),
+            (None, None) => return Ok(()),
+        };
+        let inputs = self.cluster_inputs(&others, own, t_s, Stamp::Tick(tick));
+        self.publish_computed(&inputs).await
     }
 
     /// The clustering period in ticks of `dt_s` (at least 1).
@@ -1056,11 +1092,15 @@ async fn run_inner(
     // them.
     fetch_latest(&session, &keys, &mut agent).await;
     let mut queryables = Vec::new();
-    for (served, key) in [
+    let mut served_keys = vec![
         (Served::Pose, keys.pose(&id)),
         (Served::Goal, keys.goal()),
         (Served::Obstacles, keys.obstacles()),
-    ] {
+    ];
+    if agent.coord.is_some() {
+        served_keys.push((Served::Assignment, keys.assignment()));
+    }
+    for (served, key) in served_keys {
         let tx = tx.clone();
         let q = session
             .declare_queryable(key.clone())
@@ -1206,6 +1246,26 @@ async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, keys: &Keys, age
                 let (a, b) = stamp_order(&o.header.stamp);
                 best_obstacles.insert((a, b, o.header.seq), o);
             }
+        }
+    }
+    // A UGV (re)starting mid-mission learns the current term and clusters
+    // from the UGVs that follow them, before it could elect itself with a
+    // term the fleet has already passed.
+    if agent.coord.is_some() {
+        match session.get(keys.assignment()).timeout(timeout).await {
+            Ok(replies) => {
+                while let Ok(reply) = replies.recv_async().await {
+                    let Ok(sample) = reply.result() else { continue };
+                    let k = sample.key_expr().as_str().to_owned();
+                    if let Some(a) = agent.decode::<Assignment>(&k, &sample.payload().to_bytes()) {
+                        if let Some(c) = agent.coord.as_mut() {
+                            // Only fencing runs here; nothing is published.
+                            let _ = c.assignment(a);
+                        }
+                    }
+                }
+            }
+            Err(e) => debug!(%e, "get coord/assignment failed"),
         }
     }
     if let Some((_, g)) = best_goal.pop_last() {

@@ -100,7 +100,14 @@ pub struct MeshOptions {
     pub tick_timeout: Duration,
     /// SIGINT → SIGKILL grace period for children.
     pub grace: Duration,
+    /// Zenoh link lease (ms) of the simbridge and the agents it spawns.
+    pub lease_ms: u64,
 }
+
+/// The field configuration's lease: a paused or cut-off agent loses its
+/// liveliness tokens (its neighbours drop it, a coordinator is replaced)
+/// within about a second, as on robots.
+pub const DEFAULT_LEASE_MS: u64 = 1000;
 
 impl MeshOptions {
     /// Defaults: 30 s to get ready, 5 s per tick, 2 s grace, router mode.
@@ -114,6 +121,7 @@ impl MeshOptions {
             ready_timeout: Duration::from_secs(30),
             tick_timeout: Duration::from_secs(5),
             grace: Duration::from_secs(2),
+            lease_ms: DEFAULT_LEASE_MS,
         }
     }
 }
@@ -201,6 +209,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         connect: Vec::new(),
         listen: vec![listen.clone()],
         no_multicast_scouting: true,
+        lease_ms: Some(options.lease_ms),
     };
     let session = zargs.open().await?;
     eprintln!("simbridge: listening on {listen}");
@@ -288,6 +297,8 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 "--connect".into(),
                 listen.clone(),
                 "--no-multicast-scouting".into(),
+                "--lease-ms".into(),
+                options.lease_ms.to_string(),
             ]);
             // The kernel stops the agent if this process dies without
             // cleaning up (SIGKILL); see `flockmesh-agent run --help`.
