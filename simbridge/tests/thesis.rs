@@ -46,6 +46,8 @@ const FILES: &[&str] = &[
     "B.2.1-five-uav-formation.toml",
     "B.2.2-five-uav-orientation.toml",
     "demo-quick.toml",
+    "coord-3ugv-12uav.toml",
+    "coord-3ugv-12uav-faults.toml",
 ];
 
 /// A thesis outcome (one `[expect]` check of one scenario) that is not
@@ -196,6 +198,8 @@ scenario_tests! {
     b_2_1_five_uav_pentagon => "B.2.1-five-uav-formation.toml",
     b_2_2_five_uav_orientation => "B.2.2-five-uav-orientation.toml",
     demo_quick_smoke => "demo-quick.toml",
+    coord_three_ugvs_shadow_three_groups => "coord-3ugv-12uav.toml",
+    coord_faults_file_runs_pure => "coord-3ugv-12uav-faults.toml",
 }
 
 #[test]
