@@ -134,18 +134,7 @@ pub struct RawCoordinator {
     pub clustering: Option<flockmesh_coordinator::clustering::ClusterConfig>,
 }
 
-/// The validated `[coordinator]` of a UGV.
-#[derive(Clone, Debug, PartialEq)]
-pub struct CoordinatorConfig {
-    /// Stands for election.
-    pub candidate: bool,
-    /// Clustering period (s), finite and > 0.
-    pub period_s: f64,
-    /// No self-election before this.
-    pub start_after: Duration,
-    /// Clustering configuration, validated.
-    pub clustering: flockmesh_coordinator::clustering::ClusterConfig,
-}
+pub use flockmesh_coordinator::service::CoordinatorConfig;
 
 /// What a UGV agent sends its robot.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]

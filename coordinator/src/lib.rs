@@ -9,6 +9,13 @@
 //! computes the clusters: the live candidate of highest rank, with terms and
 //! fencing so a stale leader is ignored. Also pure.
 //!
+//! [`service`] is the coordinator every UGV agent embeds (and a ground
+//! station can run): election, clustering as leader, fencing; pure too, the
+//! shells (the agent, `flockmesh-coordinator candidate`) do the IO.
+//!
+//! [`status`] builds the `status` / `watch` view of the fleet's
+//! coordination.
+//!
 //! [`net`] holds the Zenoh session arguments every binary shares.
 //!
 //! [`mission`] holds the pure parts of the mission-station commands of the
@@ -18,3 +25,5 @@ pub mod clustering;
 pub mod election;
 pub mod mission;
 pub mod net;
+pub mod service;
+pub mod status;

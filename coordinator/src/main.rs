@@ -11,7 +11,15 @@
 //! flockmesh-coordinator ... obstacles clear
 //! flockmesh-coordinator ... estop [--reason TEXT]
 //! flockmesh-coordinator ... clear
+//! flockmesh-coordinator ... status [--json]
+//! flockmesh-coordinator ... watch
+//! flockmesh-coordinator ... candidate --id ID [--period-s S] [--rule stable|thesis]
 //! ```
+//!
+//! `status` and `watch` show the coordination (candidates, leader, term,
+//! assignment and its age, what each UGV follows, inconsistencies);
+//! `candidate` runs a ground station as an election candidate that, when it
+//! leads, clusters from the poses on the mesh and publishes assignments.
 //!
 //! Each command opens one Zenoh session, publishes, and exits. Late joiners
 //! are served by the agents, which keep the latest goal and obstacle set
@@ -36,6 +44,8 @@ use flockmesh_schemas::{
 };
 use zenoh::qos::CongestionControl;
 
+mod observe;
+
 /// How long `obstacles add/remove` wait for the fleet's current set.
 const GET_TIMEOUT: Duration = Duration::from_secs(1);
 /// How long a command waits after its last put before closing.
@@ -45,7 +55,7 @@ const FLUSH_WAIT: Duration = Duration::from_millis(200);
 #[command(
     name = "flockmesh-coordinator",
     version,
-    about = "Flockmesh mission station: goals, obstacles, emergency stop"
+    about = "Flockmesh mission station: goals, obstacles, emergency stop, and the coordinator's status"
 )]
 struct Cli {
     #[command(flatten)]
@@ -77,6 +87,49 @@ enum Command {
     },
     /// Release the emergency stop.
     Clear,
+    /// Print the coordination once: candidates, leader, term, assignment
+    /// and its age, what each UGV follows, inconsistencies.
+    Status {
+        /// Print JSON instead of text.
+        #[arg(long)]
+        json: bool,
+        /// How long to listen for candidates, assignments and telemetry (s).
+        #[arg(long, default_value_t = 1.0)]
+        listen_s: f64,
+    },
+    /// Redraw the status every interval until Ctrl-C.
+    Watch {
+        /// Redraw interval (s).
+        #[arg(long, default_value_t = 0.5)]
+        interval_s: f64,
+    },
+    /// Stand for election from this machine (a ground station): as leader,
+    /// cluster the UAVs among the UGVs on the mesh and publish assignments.
+    /// Rank is by id (smallest leads): pick an id that sorts after the
+    /// UGVs' to lead only when none is left.
+    Candidate {
+        /// This candidate's id.
+        #[arg(long)]
+        id: String,
+        /// Clustering and publishing period (s).
+        #[arg(long, default_value_t = 1.0)]
+        period_s: f64,
+        /// Clustering rule.
+        #[arg(long, value_enum, default_value_t = RuleArg::Stable)]
+        rule: RuleArg,
+        /// Seed of the clustering RNG.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+/// `candidate --rule`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum RuleArg {
+    /// Restarts, optimal matching, hysteresis.
+    Stable,
+    /// Thesis Algorithm 1.
+    Thesis,
 }
 
 #[derive(Debug, clap::Args)]
@@ -207,10 +260,56 @@ async fn current_obstacles(session: &zenoh::Session, key: &str) -> Result<Option
     Ok(found)
 }
 
+/// `value` seconds, which must be finite and > 0 (`flag` names it).
+fn positive_seconds(flag: &str, value: f64) -> Result<Duration> {
+    if !value.is_finite() || value <= 0.0 || value > 86_400.0 {
+        anyhow::bail!("{flag} {value}: must be finite, > 0 and at most a day");
+    }
+    Ok(Duration::from_secs_f64(value))
+}
+
 async fn run(cli: Cli) -> Result<()> {
     let sender = mission::sender_id(&cli.sender)?;
     let fleet = FleetName::new(cli.fleet.as_str()).map_err(|e| anyhow::anyhow!("--fleet: {e}"))?;
     let keys = Keys::new(&fleet);
+
+    match &cli.command {
+        Command::Status { json, listen_s } => {
+            let listen = positive_seconds("--listen-s", *listen_s)?;
+            return observe::status(&cli.zenoh, &keys, listen, *json).await;
+        }
+        Command::Watch { interval_s } => {
+            let every = positive_seconds("--interval-s", *interval_s)?;
+            return observe::watch(&cli.zenoh, &keys, every).await;
+        }
+        Command::Candidate {
+            id,
+            period_s,
+            rule,
+            seed,
+        } => {
+            let id = AgentId::new(id.as_str()).map_err(|e| anyhow::anyhow!("--id {id:?}: {e}"))?;
+            let period = positive_seconds("--period-s", *period_s)?;
+            let rule = match rule {
+                RuleArg::Stable => flockmesh_coordinator::clustering::ClusterRule::Stable(
+                    flockmesh_coordinator::clustering::StableParams::default(),
+                ),
+                RuleArg::Thesis => flockmesh_coordinator::clustering::ClusterRule::Thesis,
+            };
+            let config = flockmesh_coordinator::service::CoordinatorConfig {
+                candidate: true,
+                period_s: period.as_secs_f64(),
+                start_after: Duration::from_millis(500),
+                clustering: flockmesh_coordinator::clustering::ClusterConfig {
+                    rule,
+                    max_iterations: 100,
+                    seed: *seed,
+                },
+            };
+            return observe::candidate(&cli.zenoh, &keys, id, config).await;
+        }
+        _ => {}
+    }
 
     // Validate every argument and file before touching the network.
     enum Plan {
@@ -269,6 +368,9 @@ async fn run(cli: Cli) -> Result<()> {
             Plan::Estop(true, reason)
         }
         Command::Clear => Plan::Estop(false, String::new()),
+        Command::Status { .. } | Command::Watch { .. } | Command::Candidate { .. } => {
+            unreachable!("handled above")
+        }
     };
 
     let session = cli.zenoh.open().await?;

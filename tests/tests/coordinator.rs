@@ -464,3 +464,69 @@ fn the_fleet_survives_repeated_leader_kills_and_pauses() {
         max_of(&pauses),
     );
 }
+
+/// `flockmesh-coordinator status --json` against a live realtime fleet, and
+/// a ground station standing for election with `candidate`: named so that
+/// it outranks the UGVs, it takes over (the UGVs follow its term); when it
+/// stops, ugv1 takes over again with a higher term.
+#[test]
+fn status_reports_the_leader_and_a_ground_station_can_lead() {
+    use flockmesh_tests::{command, describe, router_endpoint, run, Process};
+    let dir = tempfile::tempdir().unwrap();
+    let text = read(workspace_root().join("scenarios/6.1.5-uav-ugv.toml"))
+        .replace("duration_s = 90.0", "duration_s = 20.0");
+    let scenario = write_file(dir.path(), "rt.toml", &text).unwrap();
+    let run_dir = dir.path().join("run");
+    let mut sim = launch(&scenario, "realtime", &run_dir, &[]).unwrap();
+    let endpoint = router_endpoint(&run_dir, Duration::from_secs(30))
+        .unwrap_or_else(|e| panic!("{e:#}\n{}", sim.logs()));
+    let zenoh = [
+        "--mode",
+        "client",
+        "--connect",
+        endpoint.as_str(),
+        "--no-multicast-scouting",
+    ];
+    let status = || -> serde_json::Value {
+        let mut cmd = command("flockmesh-coordinator").unwrap();
+        cmd.args(zenoh).args(["status", "--json"]);
+        let out = run(cmd, Duration::from_secs(20)).unwrap();
+        assert!(out.status.success(), "{}", describe(&out));
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", describe(&out)))
+    };
+    std::thread::sleep(Duration::from_secs(3));
+    let s = status();
+    assert_eq!(s["candidates"], serde_json::json!(["ugv1", "ugv2"]), "{s}");
+    assert_eq!(s["assignment"]["leader"], "ugv1", "{s}");
+    assert_eq!(s["following"]["ugv2"]["leader"], "ugv1", "{s}");
+    assert_eq!(s["problems"], serde_json::json!([]), "{s}");
+
+    let mut cmd = command("flockmesh-coordinator").unwrap();
+    cmd.args(zenoh)
+        .args(["candidate", "--id", "a-ground", "--period-s", "0.2"]);
+    let ground = Process::spawn(cmd, dir.path(), "ground", None).unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    let s = status();
+    assert_eq!(
+        s["assignment"]["leader"],
+        "a-ground",
+        "{s}\n{}",
+        ground.logs()
+    );
+    let ground_term = s["assignment"]["term"].as_u64().unwrap();
+    assert!(ground_term >= 2, "{s}");
+    for ugv in ["ugv1", "ugv2"] {
+        assert_eq!(s["following"][ugv]["leader"], "a-ground", "{s}");
+    }
+    drop(ground); // SIGINT, then reaped
+    std::thread::sleep(Duration::from_secs(3));
+    let s = status();
+    assert_eq!(s["assignment"]["leader"], "ugv1", "{s}");
+    assert!(
+        s["assignment"]["term"].as_u64().unwrap() > ground_term,
+        "{s}"
+    );
+    assert_eq!(s["problems"], serde_json::json!([]), "{s}");
+    sim.interrupt().unwrap();
+    let _ = sim.wait(Duration::from_secs(15));
+}

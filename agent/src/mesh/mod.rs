@@ -38,12 +38,12 @@ use crate::config::{AgentConfig, Timing};
 use crate::coupling;
 use crate::law::{self, Neighbour, Vec3};
 use crate::runtime::command::{to_robot_cmd, CmdValues};
-use crate::runtime::coord::{Coord, CoordOut};
 use crate::runtime::failsafe::{Decision, Mode, Supervisor, SupervisorConfig};
 use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
 use crate::step::{Controller, RobotKind, StepInput, StepOutput};
 use buffer::PoseBuffer;
 use driver::{RobotDriver, ZenohDriver};
+use flockmesh_coordinator::service::{Coord, CoordOut};
 
 /// What a finished run did.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]

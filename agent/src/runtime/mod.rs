@@ -11,8 +11,6 @@
 //! - [`failsafe`]: the mode machine (`Track`, `Hold`, `Stop`, `Estop`) fed
 //!   by own-state arrivals, the mission station's emergency stop and
 //!   ticks.
-//! - [`coord`]: a UGV's embedded coordinator: election, clustering as
-//!   leader, fencing of the assignments it follows.
 //! - [`command`]: the robot command a failsafe mode and a control step
 //!   produce.
 //!
@@ -26,7 +24,6 @@
 use std::time::Duration;
 
 pub mod command;
-pub mod coord;
 pub mod failsafe;
 pub mod neighbours;
 

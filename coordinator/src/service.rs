@@ -1,5 +1,7 @@
-//! The coordinator a UGV agent carries: the election, the clustering it
-//! runs as leader, and the fencing of the assignments it follows.
+//! The coordinator service every UGV agent carries (and a ground station
+//! can run, `flockmesh-coordinator candidate`): the election, the
+//! clustering it runs as leader, and the fencing of the assignments it
+//! follows.
 //!
 //! Why in every UGV agent and not a central node: the thesis computed the
 //! clusters on one computer, a single point of failure. Here each UGV holds
@@ -12,13 +14,24 @@
 use std::collections::BTreeSet;
 use std::time::Duration;
 
-use flockmesh_coordinator::clustering::{Clusterer, Vec3 as ClusterVec3};
-use flockmesh_coordinator::election::{
-    Action, Election, ElectionConfig, Epoch, Event, StepDownReason,
-};
 use flockmesh_schemas::{AgentId, Assignment, AssignmentRef, ClusterMsg, Header, Stamp};
 
-use crate::config::CoordinatorConfig;
+use crate::clustering::{ClusterConfig, Clusterer, Vec3 as ClusterVec3};
+use crate::election::{Action, Election, ElectionConfig, Epoch, Event, StepDownReason};
+
+/// A coordinator's configuration (the `[coordinator]` table of a UGV
+/// agent's config, validated).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoordinatorConfig {
+    /// Stands for election.
+    pub candidate: bool,
+    /// Clustering period (s), finite and > 0.
+    pub period_s: f64,
+    /// No self-election before this.
+    pub start_after: Duration,
+    /// Clustering configuration, validated.
+    pub clustering: ClusterConfig,
+}
 
 /// What the shell must do or report after an event.
 #[derive(Clone, Debug, PartialEq)]
@@ -280,7 +293,6 @@ impl Coord {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use flockmesh_coordinator::clustering::ClusterConfig;
 
     fn config() -> CoordinatorConfig {
         CoordinatorConfig {
