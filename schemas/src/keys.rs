@@ -430,10 +430,10 @@ mod tests {
             Err(KeyError::NotFlockmesh { .. })
         ));
         assert_eq!(
-            parse_key("flockmesh/v2/lund/goal"),
+            parse_key("flockmesh/v1/lund/goal"),
             Err(KeyError::WrongVersion {
-                key: "flockmesh/v2/lund/goal".into(),
-                found: "v2".into()
+                key: "flockmesh/v1/lund/goal".into(),
+                found: "v1".into()
             })
         );
         assert!(matches!(

@@ -450,9 +450,15 @@ fn the_fleet_survives_repeated_leader_kills_and_pauses() {
     );
     let mut sorted = failovers.clone();
     sorted.sort_by(f64::total_cmp);
-    let (kills, pauses): (Vec<(usize, &f64)>, Vec<(usize, &f64)>) =
-        failovers.iter().enumerate().partition(|(i, _)| i % 2 == 0);
-    let max_of = |v: &[(usize, &f64)]| v.iter().map(|(_, d)| **d).fold(0.0, f64::max);
+    // Faults alternate: kill, pause, kill, pause, ...
+    let max_of = |parity: usize| {
+        failovers
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % 2 == parity)
+            .map(|(_, d)| *d)
+            .fold(0.0, f64::max)
+    };
     eprintln!(
         "fault loop: {cycles} cycles, {} faults, {follow_events} ugv_assignment events; failover \
          p50 {:.3} s, max {:.3} s (kills max {:.3} s, pauses max {:.3} s); longest disagreement \
@@ -460,8 +466,8 @@ fn the_fleet_survives_repeated_leader_kills_and_pauses() {
         failovers.len(),
         percentile(&sorted, 0.5),
         sorted[sorted.len() - 1],
-        max_of(&kills),
-        max_of(&pauses),
+        max_of(0),
+        max_of(1),
     );
 }
 

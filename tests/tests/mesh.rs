@@ -202,12 +202,13 @@ mod faults {
     #[test]
     fn a_restarted_agent_rejoins_with_the_current_goal_and_obstacles() {
         let dir = tempfile::tempdir().unwrap();
-        // A small sphere at the goal, in the middle of the triangle: once
-        // the UAVs have closed in (by about 1.6 s) every one of them is
-        // within d_obs = ratio * d = 0.3 m of its surface, so β stays
-        // non-zero (β is exactly zero beyond d_obs).
+        // A sphere at the goal, in the middle of the triangle: from about
+        // 1 s on every UAV is within d_obs = ratio * d = 0.3 m of its
+        // surface and stays there (the goal holds the triangle around it),
+        // so β stays non-zero (β is exactly zero beyond d_obs; with a
+        // 0.05 m sphere the UAVs drift out to that edge).
         let extra = "[[obstacles]]\nid = \"rock\"\nkind = \"sphere\"\ncentre = [0.0, 0.0, 1.0]\n\
-                     radius = 0.05\n\n\
+                     radius = 0.12\n\n\
                      [[faults]]\nt_s = 2.0\nkind = \"kill\"\nagent = \"uav2\"\n\n\
                      [[faults]]\nt_s = 3.0\nkind = \"restart\"\nagent = \"uav2\"\n";
         let scenario = write_file(
@@ -221,7 +222,7 @@ mod faults {
         let nonzero = |v: [f64; 3]| v.iter().any(|x| *x != 0.0);
 
         let before: Vec<&TrajRow> = rows_of(&rows, "uav2")
-            .filter(|r| r.t >= 1.7 && r.t < 2.0)
+            .filter(|r| r.t >= 1.0 && r.t < 2.0)
             .collect();
         assert!(!before.is_empty());
         for r in &before {

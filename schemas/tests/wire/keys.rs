@@ -167,7 +167,7 @@ fn the_fleet_wildcard_covers_the_whole_fleet_and_nothing_else() {
     assert!(all.includes(ke(&keys.all_poses())));
     assert!(all.includes(ke(&keys.all_robot_states())));
     assert!(!all.intersects(ke("flockmesh/v2/lund2/goal")));
-    assert!(!all.intersects(ke("flockmesh/v2/lund/goal")));
+    assert!(!all.intersects(ke("flockmesh/v1/lund/goal")));
     // Zenoh's `**` also matches zero chunks, so the bare prefix is covered;
     // no topic is published there.
     assert!(all.includes(ke("flockmesh/v2/lund")));

@@ -398,7 +398,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 MeshMode::Lockstep => {
                     bridge.publish_clock(&plan, &roster).await?;
                     let (outputs, missing) = tokio::select! {
-                        r = collect_tick(&mut rx, scenario, &plan, &mut roster, options.tick_timeout, &mut sim, &expected, &mut coord_watch) => r?,
+                        r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout }, &mut roster, &mut sim, &expected, &mut coord_watch) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
                     };
                     if !missing.is_empty() {
@@ -576,16 +576,27 @@ fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>, yaw_rad: f64) -> Age
 
 /// Lockstep: waits for the telemetry and command of `plan.tick` from every
 /// roster id; returns the outputs and the ids still missing at timeout.
+/// What a lockstep tick waits with: the scenario, the tick's plan, the
+/// timeout.
+struct TickWait<'a> {
+    scenario: &'a Scenario,
+    plan: &'a TickPlan,
+    timeout: Duration,
+}
+
 async fn collect_tick(
     rx: &mut mpsc::UnboundedReceiver<Inbound>,
-    scenario: &Scenario,
-    plan: &TickPlan,
+    wait: TickWait<'_>,
     roster: &mut BTreeSet<String>,
-    timeout: Duration,
     sim: &mut Simulation<'_>,
     expected: &BTreeSet<String>,
     coord_watch: &mut watch::CoordWatch,
 ) -> Result<(BTreeMap<String, AgentOutput>, Vec<String>)> {
+    let TickWait {
+        scenario,
+        plan,
+        timeout,
+    } = wait;
     let mut waiting: BTreeSet<String> = roster.clone();
     let mut telemetry: BTreeMap<String, Telemetry> = BTreeMap::new();
     let mut outputs = BTreeMap::new();
