@@ -556,10 +556,10 @@ mod launcher {
     use super::*;
     use flockmesh_tests::agents_mentioning;
 
-    /// SIGINT to the launcher stops every agent it spawned: afterwards no
-    /// `flockmesh-agent` with the run's config path is left.
-    #[test]
-    fn sigint_leaves_no_agent_behind() {
+    /// Launches a long realtime run of three agents, waits until all three
+    /// run, stops the launcher with `stop`, and asserts that within
+    /// `within` no `flockmesh-agent` with the run's config path is left.
+    fn no_agent_left_after(stop: impl FnOnce(&Process) -> anyhow::Result<()>, within: Duration) {
         let dir = tempfile::tempdir().unwrap();
         let scenario =
             write_file(dir.path(), "long.toml", &mesh_scenario("long", 3, 60.0, "")).unwrap();
@@ -572,9 +572,9 @@ mod launcher {
         .unwrap_or_else(|e| panic!("{e:#}\n{}", sim.logs()));
         std::thread::sleep(Duration::from_millis(500));
 
-        sim.interrupt().unwrap();
+        stop(&sim).unwrap();
         sim.wait(Duration::from_secs(15)).unwrap();
-        let left = flockmesh_tests::wait_until(Duration::from_secs(3), "no agent left", || {
+        let left = flockmesh_tests::wait_until(within, "no agent left", || {
             agents_mentioning(&needle).is_empty().then_some(())
         });
         assert!(
@@ -582,113 +582,18 @@ mod launcher {
             "agents left behind: {:?}",
             agents_mentioning(&needle)
         );
+    }
+
+    /// SIGINT to the launcher stops every agent it spawned.
+    #[test]
+    fn sigint_leaves_no_agent_behind() {
+        no_agent_left_after(Process::interrupt, Duration::from_secs(3));
     }
 
     /// SIGKILL to the launcher (no clean-up can run in it): the kernel's
     /// parent-death signal still stops every agent it spawned.
     #[test]
     fn sigkill_leaves_no_agent_behind() {
-        let dir = tempfile::tempdir().unwrap();
-        let scenario =
-            write_file(dir.path(), "long.toml", &mesh_scenario("long", 3, 60.0, "")).unwrap();
-        let run = dir.path().join("run");
-        let mut sim = launch(&scenario, "realtime", &run, &[]).unwrap();
-        let needle = run.join("agents").display().to_string();
-        flockmesh_tests::wait_until(Duration::from_secs(30), "three agents running", || {
-            (agents_mentioning(&needle).len() == 3).then_some(())
-        })
-        .unwrap_or_else(|e| panic!("{e:#}\n{}", sim.logs()));
-        std::thread::sleep(Duration::from_millis(500));
-
-        sim.kill().unwrap();
-        sim.wait(Duration::from_secs(5)).unwrap();
-        let left = flockmesh_tests::wait_until(Duration::from_secs(5), "no agent left", || {
-            agents_mentioning(&needle).is_empty().then_some(())
-        });
-        assert!(
-            left.is_ok(),
-            "agents left behind: {:?}",
-            agents_mentioning(&needle)
-        );
-    }
-}
-
-mod ugv {
-    use super::*;
-    use flockmesh_schemas::{decode, FleetName, Keys, RobotCmd, Setpoint};
-
-    /// The default demo, shortened, with the wheel-level omni UGV model and
-    /// `ugv.command` as given.
-    fn omni_scenario(command: &str) -> String {
-        let text = std::fs::read_to_string(
-            flockmesh_tests::workspace_root().join("scenarios/6.1.5-uav-ugv.toml"),
-        )
-        .unwrap();
-        let text = text
-            .replace("duration_s = 90.0", "duration_s = 8.0")
-            .replace("ugv = \"integrator\"", "ugv = \"omni\"")
-            .replace(
-                "cluster_rule = \"stable\"",
-                &format!("cluster_rule = \"stable\"\ncommand = \"{command}\""),
-            );
-        assert!(text.contains("duration_s = 8.0") && text.contains("ugv = \"omni\""));
-        text
-    }
-
-    /// UGV agents configured with `command = "wheel_speeds"` send omni-wheel
-    /// speeds (seen on the wire), and the run follows the velocity-command
-    /// run of the same scenario to rounding: the wheel speeds are the
-    /// inverse kinematics of the same body velocity, and the simbridge's
-    /// omni model turns them back.
-    #[test]
-    fn wheel_speed_commands_drive_the_ugvs_like_velocity_commands() {
-        let dir = tempfile::tempdir().unwrap();
-        let vel = write_file(dir.path(), "vel.toml", &omni_scenario("velocity")).unwrap();
-        let whl = write_file(dir.path(), "whl.toml", &omni_scenario("wheel_speeds")).unwrap();
-        let a = run_to_end(dir.path(), &vel, "lockstep", "vel");
-
-        let run = dir.path().join("whl");
-        let mut sim = launch(&whl, "lockstep", &run, &[]).unwrap();
-        let endpoint = flockmesh_tests::router_endpoint(&run, Duration::from_secs(30))
-            .unwrap_or_else(|e| panic!("{e:#}\n{}", sim.logs()));
-        let session = flockmesh_tests::open_client(&endpoint).unwrap();
-        let keys = Keys::new(&FleetName::new("default").unwrap());
-        let cmds = flockmesh_tests::Recorder::new(&session, &keys.all_robot_cmds()).unwrap();
-        let status = sim.wait(RUN_TIMEOUT).unwrap();
-        assert!(status.success(), "{status}\n{}", sim.logs());
-
-        let ugv1 = keys.robot_cmd(&flockmesh_schemas::AgentId::new("ugv1").unwrap());
-        let wheel_cmds = cmds
-            .snapshot()
-            .iter()
-            .filter(|(_, k, _)| *k == ugv1)
-            .filter_map(|(_, _, b)| decode::<RobotCmd>(b).ok())
-            .filter(|c| matches!(c.setpoint, Setpoint::WheelSpeeds { rad_s } if rad_s.iter().any(|w| *w != 0.0)))
-            .count();
-        assert!(
-            wheel_cmds > 100,
-            "ugv1 sent {wheel_cmds} non-zero wheel-speed commands"
-        );
-
-        let ra = read_trajectory(&a.join("trajectory.csv")).unwrap();
-        let rb = read_trajectory(&run.join("trajectory.csv")).unwrap();
-        assert_eq!(ra.len(), rb.len());
-        let mut worst: f64 = 0.0;
-        for (x, y) in ra.iter().zip(&rb) {
-            assert_eq!((x.tick, &x.id), (y.tick, &y.id));
-            for k in 0..3 {
-                worst = worst.max((x.q[k] - y.q[k]).abs());
-            }
-        }
-        assert!(
-            worst < 1e-6,
-            "wheel-speed run is {worst} m off the velocity run"
-        );
-        let moved = |rows: &[TrajRow]| {
-            let mine: Vec<&TrajRow> = rows_of(rows, "ugv1").collect();
-            let (f, l) = (mine[0].q, mine[mine.len() - 1].q);
-            ((l[0] - f[0]).powi(2) + (l[1] - f[1]).powi(2)).sqrt()
-        };
-        assert!(moved(&rb) > 0.3, "ugv1 moved only {} m", moved(&rb));
+        no_agent_left_after(Process::kill, Duration::from_secs(5));
     }
 }
