@@ -1,0 +1,319 @@
+//! Partitions between hosts: UGV agents on separate network namespaces
+//! ("hosts" with their own network stack, joined by veth pairs to a bridge
+//! on the simbridge's host), a link cut and healed with `ip link set down`
+//! / `up` (a real cut: nothing crosses it). The simbridge runs with
+//! `--agents external` and the test starts every agent itself, each in its
+//! host's namespace, as a field fleet would be started.
+//!
+//! Needs root and iproute2 (`ip netns`); without them the test says so and
+//! returns (CI runs as root, so it runs there).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use flockmesh_tests::{bin, launch, read_events, workspace_root, write_file, Process};
+
+/// Failover bound after the heal (s), as for kills and pauses.
+const HEAL_BOUND_S: f64 = 2.0;
+
+fn sh(args: &[&str]) -> Result<(), String> {
+    let out = Command::new(args[0])
+        .args(&args[1..])
+        .output()
+        .map_err(|e| format!("{args:?}: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    }
+}
+
+/// Why this test cannot run here, if it cannot.
+fn unavailable() -> Option<String> {
+    // The effective uid, from /proc (no unsafe, no extra crate feature).
+    let euid = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .and_then(|l| l.split_whitespace().nth(2).map(str::to_owned))
+        });
+    if euid.as_deref() != Some("0") {
+        return Some(format!(
+            "needs root for network namespaces (effective uid {euid:?})"
+        ));
+    }
+    if Command::new("ip").arg("-V").output().is_err() {
+        return Some("needs iproute2 (`ip`)".into());
+    }
+    None
+}
+
+/// A bridge on this host and one namespace per extra host, each joined to
+/// the bridge by a veth pair; everything is removed on drop.
+struct Hosts {
+    tag: String,
+    subnet: u8,
+    names: Vec<String>,
+}
+
+impl Hosts {
+    fn new(names: &[&str]) -> Result<Self, String> {
+        let pid = std::process::id();
+        let tag = format!("fm{}", pid % 10_000);
+        let subnet = (pid % 200 + 20) as u8;
+        let hosts = Hosts {
+            tag: tag.clone(),
+            subnet,
+            names: names.iter().map(|n| n.to_string()).collect(),
+        };
+        let br = hosts.bridge();
+        sh(&["ip", "link", "add", &br, "type", "bridge"])?;
+        sh(&[
+            "ip",
+            "addr",
+            "add",
+            &format!("10.77.{subnet}.1/24"),
+            "dev",
+            &br,
+        ])?;
+        sh(&["ip", "link", "set", &br, "up"])?;
+        for (i, name) in names.iter().enumerate() {
+            let ns = hosts.ns(name);
+            let (outer, inner) = hosts.veth(name);
+            sh(&["ip", "netns", "add", &ns])?;
+            sh(&[
+                "ip", "link", "add", &outer, "type", "veth", "peer", "name", &inner,
+            ])?;
+            sh(&["ip", "link", "set", &inner, "netns", &ns])?;
+            sh(&["ip", "link", "set", &outer, "master", &br, "up"])?;
+            let addr = format!("10.77.{subnet}.{}/24", i + 2);
+            sh(&["ip", "-n", &ns, "addr", "add", &addr, "dev", &inner])?;
+            sh(&["ip", "-n", &ns, "link", "set", &inner, "up"])?;
+            sh(&["ip", "-n", &ns, "link", "set", "lo", "up"])?;
+        }
+        Ok(hosts)
+    }
+
+    fn bridge(&self) -> String {
+        format!("{}br", self.tag)
+    }
+
+    fn ns(&self, name: &str) -> String {
+        format!("{}-{name}", self.tag)
+    }
+
+    /// (bridge side, host side) of `name`'s link.
+    fn veth(&self, name: &str) -> (String, String) {
+        (
+            format!("{}{name}0", self.tag),
+            format!("{}{name}1", self.tag),
+        )
+    }
+
+    fn hub_ip(&self) -> String {
+        format!("10.77.{}.1", self.subnet)
+    }
+
+    /// Cuts (`false`) or heals (`true`) `name`'s link to the bridge.
+    fn link(&self, name: &str, up: bool) -> Result<(), String> {
+        let (outer, _) = self.veth(name);
+        sh(&["ip", "link", "set", &outer, if up { "up" } else { "down" }])
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        for name in &self.names {
+            let _ = sh(&["ip", "link", "del", &self.veth(name).0]);
+            let _ = sh(&["ip", "netns", "del", &self.ns(name)]);
+        }
+        let _ = sh(&["ip", "link", "del", &self.bridge()]);
+    }
+}
+
+fn wait_for_file(path: &Path, timeout: Duration) -> bool {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        if path.is_file() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    false
+}
+
+/// One UAV triangle and three UGVs: ugv1 on host `a`, ugv2 and ugv3 on
+/// host `b`, the UAVs with the simbridge on the hub.
+fn scenario(duration_s: f64) -> String {
+    let base = std::fs::read_to_string(workspace_root().join("scenarios/6.1.5-uav-ugv.toml"))
+        .expect("6.1.5");
+    let text = base
+        .replace(
+            "[[agents]]\nid = \"ugv2\"\nkind = \"ugv\"\nq = [-1.9, -0.8, 0.0]\n",
+            "[[agents]]\nid = \"ugv2\"\nkind = \"ugv\"\nq = [-1.9, -0.8, 0.0]\n\n\
+             [[agents]]\nid = \"ugv3\"\nkind = \"ugv\"\nq = [-2.2, 0.0, 0.0]\n",
+        )
+        .replace("duration_s = 90.0", &format!("duration_s = {duration_s:?}"));
+    assert!(
+        text.contains("id = \"ugv3\"") && text.contains(&format!("duration_s = {duration_s:?}"))
+    );
+    text
+}
+
+/// The leader's host is cut off for 4 s, then healed. While cut, the
+/// UGVs that still reach the router elect their own leader with a higher
+/// term (the isolated leader keeps leading its side of one); after the heal
+/// exactly one leader remains within the bound and every UGV follows its
+/// term; no UGV ever goes back to a lower epoch.
+#[test]
+fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
+    if let Some(why) = unavailable() {
+        eprintln!(
+            "SKIPPED a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal: {why}"
+        );
+        return;
+    }
+    let hosts = Hosts::new(&["a", "b"]).unwrap_or_else(|e| panic!("setting up namespaces: {e}"));
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = write_file(dir.path(), "part.toml", &scenario(24.0)).unwrap();
+    // Reconnect quickly once the link is back (Zenoh's default back-off
+    // starts at 1 s and grows to 4 s).
+    let zcfg = write_file(
+        dir.path(),
+        "zenoh.json5",
+        "{ connect: { retry: { period_init_ms: 200, period_max_ms: 400, period_increase_factor: 1.5 } } }",
+    )
+    .unwrap();
+    let port = flockmesh_tests::free_port().unwrap();
+    let endpoint = format!("tcp/{}:{port}", hosts.hub_ip());
+    let run = dir.path().join("run");
+    let mut sim = launch(
+        &scenario,
+        "realtime",
+        &run,
+        &["--agents", "external", "--listen", &endpoint],
+    )
+    .unwrap();
+    assert!(
+        wait_for_file(&run.join("agents/ugv3.toml"), Duration::from_secs(20)),
+        "no agent files\n{}",
+        sim.logs()
+    );
+    let agent = bin("flockmesh-agent").unwrap();
+    let placement: BTreeMap<&str, Option<&str>> = [
+        ("uav1", None),
+        ("uav2", None),
+        ("uav3", None),
+        ("ugv1", Some("a")),
+        ("ugv2", Some("b")),
+        ("ugv3", Some("b")),
+    ]
+    .into();
+    let mut agents = Vec::new();
+    for (id, host) in &placement {
+        let file: PathBuf = run.join("agents").join(format!("{id}.toml"));
+        let mut cmd = match host {
+            Some(h) => {
+                let mut c = Command::new("ip");
+                c.args(["netns", "exec", &hosts.ns(h)]).arg(&agent);
+                c
+            }
+            None => Command::new(&agent),
+        };
+        cmd.arg("run").arg(&file).args([
+            "--mode",
+            "client",
+            "--connect",
+            &endpoint,
+            "--no-multicast-scouting",
+            "--lease-ms",
+            "1000",
+        ]);
+        cmd.arg("--config").arg(&zcfg);
+        agents.push(Process::spawn(cmd, &dir.path().join("logs"), id, None).unwrap());
+    }
+
+    // Let the fleet elect and settle, cut ugv1's host off, heal it.
+    std::thread::sleep(Duration::from_secs(7));
+    hosts.link("a", false).unwrap();
+    std::thread::sleep(Duration::from_secs(4));
+    hosts.link("a", true).unwrap();
+    let status = sim.wait(Duration::from_secs(120)).unwrap();
+    assert!(status.success(), "{status}\n{}", sim.logs());
+    drop(agents);
+
+    let events = read_events(&run);
+    let kind = |e: &serde_json::Value, k: &str| e["kind"] == k;
+    let t = |e: &serde_json::Value| e["t"].as_f64().unwrap_or(0.0);
+    // Per UGV, epochs only grow.
+    let mut last: BTreeMap<String, (u64, String)> = BTreeMap::new();
+    for e in events.iter().filter(|e| kind(e, "ugv_assignment")) {
+        let ugv = e["ugv"].as_str().unwrap().to_string();
+        let now = (
+            e["term"].as_u64().unwrap(),
+            e["leader"].as_str().unwrap().to_string(),
+        );
+        if let Some(prev) = last.get(&ugv) {
+            assert!(
+                now.0 > prev.0 || (now.0 == prev.0 && now.1 < prev.1),
+                "{ugv} went from {prev:?} to {now:?} at t = {}",
+                t(e)
+            );
+        }
+        last.insert(ugv, now);
+    }
+    // The cut: ugv1 leaves (its lease expires), ugv2 takes over.
+    let left = events
+        .iter()
+        .find(|e| kind(e, "agent_left") && e["id"] == "ugv1")
+        .unwrap_or_else(|| panic!("ugv1 never left: {events:?}"));
+    let t_left = t(left);
+    let takeover = events
+        .iter()
+        .find(|e| kind(e, "coordinator") && e["leader"] == "ugv2" && t(e) >= t_left)
+        .unwrap_or_else(|| panic!("ugv2 never took over after t = {t_left}: {events:?}"));
+    assert!(t(takeover) - t_left <= HEAL_BOUND_S, "takeover {takeover}");
+    // The heal: ugv1 rejoins; within the bound every UGV follows one epoch
+    // and keeps following it to the end.
+    let joined = events
+        .iter()
+        .find(|e| kind(e, "agent_joined") && e["id"] == "ugv1" && t(e) > t_left)
+        .unwrap_or_else(|| panic!("ugv1 never rejoined: {events:?}"));
+    let t_join = t(joined);
+    let mut follows: BTreeMap<String, (u64, String)> = BTreeMap::new();
+    let mut settled_at = None;
+    for e in events.iter().filter(|e| kind(e, "ugv_assignment")) {
+        let ugv = e["ugv"].as_str().unwrap().to_string();
+        follows.insert(
+            ugv,
+            (
+                e["term"].as_u64().unwrap(),
+                e["leader"].as_str().unwrap().to_string(),
+            ),
+        );
+        if t(e) < t_join {
+            continue;
+        }
+        let one =
+            follows.len() == 3 && follows.values().all(|f| Some(f) == follows.values().next());
+        settled_at = if one { settled_at.or(Some(t(e))) } else { None };
+    }
+    let settled =
+        settled_at.unwrap_or_else(|| panic!("UGVs do not agree after the heal: {follows:?}"));
+    let heal_s = settled - t_join;
+    eprintln!(
+        "partition: ugv1 cut off, left at {t_left:.2} s, ugv2 took over at {:.2} s; rejoined at \
+         {t_join:.2} s, one epoch {follows:?} after {heal_s:.2} s",
+        t(takeover)
+    );
+    assert!(heal_s <= HEAL_BOUND_S, "the heal took {heal_s} s to settle");
+    let (term, leader) = follows.values().next().unwrap().clone();
+    assert_eq!(leader, "ugv1", "the best-ranked UGV leads again");
+    assert!(term > takeover["term"].as_u64().unwrap());
+}
