@@ -166,13 +166,18 @@ fn scenario(duration_s: f64) -> String {
     text
 }
 
-/// The leader's host is cut off for 4 s, then healed. While cut, the
-/// UGVs that still reach the router elect their own leader with a higher
-/// term (the isolated leader keeps leading its side of one); after the heal
-/// exactly one leader remains within the bound and every UGV follows its
-/// term; no UGV ever goes back to a lower epoch.
+/// The leader's host is cut off for 4 s, then healed, `FLOCKMESH_PARTITION_CYCLES`
+/// times (default 2). While cut, the UGVs that still reach the router
+/// elect their own leader with a higher term (the isolated leader keeps
+/// leading its side of one); after each heal exactly one leader remains
+/// within the bound and every UGV follows its term; no UGV ever goes back
+/// to a lower epoch.
 #[test]
 fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
+    let cycles: usize = std::env::var("FLOCKMESH_PARTITION_CYCLES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2);
     if let Some(why) = unavailable() {
         eprintln!(
             "SKIPPED a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal: {why}"
@@ -181,7 +186,8 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     }
     let hosts = Hosts::new(&["a", "b"]).unwrap_or_else(|e| panic!("setting up namespaces: {e}"));
     let dir = tempfile::tempdir().unwrap();
-    let scenario = write_file(dir.path(), "part.toml", &scenario(24.0)).unwrap();
+    let duration = 8.0 + 9.0 * cycles as f64;
+    let scenario = write_file(dir.path(), "part.toml", &scenario(duration)).unwrap();
     // Reconnect quickly once the link is back (Zenoh's default back-off
     // starts at 1 s and grows to 4 s).
     let zcfg = write_file(
@@ -239,11 +245,15 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
         agents.push(Process::spawn(cmd, &dir.path().join("logs"), id, None).unwrap());
     }
 
-    // Let the fleet elect and settle, cut ugv1's host off, heal it.
+    // Let the fleet elect and settle; then cut ugv1's host off for 4 s and
+    // heal it, every 9 s.
     std::thread::sleep(Duration::from_secs(7));
-    hosts.link("a", false).unwrap();
-    std::thread::sleep(Duration::from_secs(4));
-    hosts.link("a", true).unwrap();
+    for _ in 0..cycles {
+        hosts.link("a", false).unwrap();
+        std::thread::sleep(Duration::from_secs(4));
+        hosts.link("a", true).unwrap();
+        std::thread::sleep(Duration::from_secs(5));
+    }
     let status = sim.wait(Duration::from_secs(120)).unwrap();
     assert!(status.success(), "{status}\n{}", sim.logs());
     drop(agents);
@@ -268,52 +278,75 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
         }
         last.insert(ugv, now);
     }
-    // The cut: ugv1 leaves (its lease expires), ugv2 takes over.
-    let left = events
-        .iter()
-        .find(|e| kind(e, "agent_left") && e["id"] == "ugv1")
-        .unwrap_or_else(|| panic!("ugv1 never left: {events:?}"));
-    let t_left = t(left);
-    let takeover = events
-        .iter()
-        .find(|e| kind(e, "coordinator") && e["leader"] == "ugv2" && t(e) >= t_left)
-        .unwrap_or_else(|| panic!("ugv2 never took over after t = {t_left}: {events:?}"));
-    assert!(t(takeover) - t_left <= HEAL_BOUND_S, "takeover {takeover}");
-    // The heal: ugv1 rejoins; within the bound every UGV follows one epoch
-    // and keeps following it to the end.
-    let joined = events
-        .iter()
-        .find(|e| kind(e, "agent_joined") && e["id"] == "ugv1" && t(e) > t_left)
-        .unwrap_or_else(|| panic!("ugv1 never rejoined: {events:?}"));
-    let t_join = t(joined);
+    // Each cut: ugv1 leaves (its lease expires), ugv2 takes over; each
+    // heal: ugv1 rejoins and within the bound every UGV follows one epoch,
+    // ugv1's again, above ugv2's, until the next cut.
+    let mut from = 0;
     let mut follows: BTreeMap<String, (u64, String)> = BTreeMap::new();
-    let mut settled_at = None;
-    for e in events.iter().filter(|e| kind(e, "ugv_assignment")) {
-        let ugv = e["ugv"].as_str().unwrap().to_string();
-        follows.insert(
-            ugv,
-            (
-                e["term"].as_u64().unwrap(),
-                e["leader"].as_str().unwrap().to_string(),
-            ),
+    let mut heals = Vec::new();
+    for cycle in 1..=cycles {
+        let find = |from: usize, what: &dyn Fn(&serde_json::Value) -> bool| {
+            events[from..]
+                .iter()
+                .position(what)
+                .map(|i| from + i)
+                .unwrap_or_else(|| panic!("cycle {cycle}: event missing after #{from}: {events:?}"))
+        };
+        let left = find(from, &|e| kind(e, "agent_left") && e["id"] == "ugv1");
+        let take = find(left, &|e| kind(e, "coordinator") && e["leader"] == "ugv2");
+        let took_s = t(&events[take]) - t(&events[left]);
+        assert!(
+            took_s <= HEAL_BOUND_S,
+            "cycle {cycle}: takeover after {took_s} s"
         );
-        if t(e) < t_join {
-            continue;
+        let takeover_term = events[take]["term"].as_u64().unwrap();
+        let joined = find(take, &|e| kind(e, "agent_joined") && e["id"] == "ugv1");
+        let t_join = t(&events[joined]);
+        let next_cut = events[joined..]
+            .iter()
+            .position(|e| kind(e, "agent_left") && e["id"] == "ugv1")
+            .map_or(events.len(), |i| joined + i);
+        let mut settled_at = None;
+        for e in &events[from..next_cut] {
+            if !kind(e, "ugv_assignment") {
+                continue;
+            }
+            let ugv = e["ugv"].as_str().unwrap().to_string();
+            follows.insert(
+                ugv,
+                (
+                    e["term"].as_u64().unwrap(),
+                    e["leader"].as_str().unwrap().to_string(),
+                ),
+            );
+            if t(e) < t_join {
+                continue;
+            }
+            let first = follows.values().next().cloned();
+            let one = follows.len() == 3 && follows.values().all(|f| Some(f) == first.as_ref());
+            settled_at = if one { settled_at.or(Some(t(e))) } else { None };
         }
-        let one =
-            follows.len() == 3 && follows.values().all(|f| Some(f) == follows.values().next());
-        settled_at = if one { settled_at.or(Some(t(e))) } else { None };
+        let settled = settled_at
+            .unwrap_or_else(|| panic!("cycle {cycle}: UGVs disagree after the heal: {follows:?}"));
+        let heal_s = settled - t_join;
+        assert!(
+            heal_s <= HEAL_BOUND_S,
+            "cycle {cycle}: the heal took {heal_s} s to settle"
+        );
+        let (term, leader) = follows.values().next().unwrap().clone();
+        assert_eq!(
+            leader, "ugv1",
+            "cycle {cycle}: the best-ranked UGV leads again"
+        );
+        assert!(
+            term > takeover_term,
+            "cycle {cycle}: term {term} after {takeover_term}"
+        );
+        heals.push((took_s, heal_s));
+        from = next_cut.min(events.len());
     }
-    let settled =
-        settled_at.unwrap_or_else(|| panic!("UGVs do not agree after the heal: {follows:?}"));
-    let heal_s = settled - t_join;
     eprintln!(
-        "partition: ugv1 cut off, left at {t_left:.2} s, ugv2 took over at {:.2} s; rejoined at \
-         {t_join:.2} s, one epoch {follows:?} after {heal_s:.2} s",
-        t(takeover)
+        "partition: {cycles} cut/heal cycles of ugv1's host; (takeover after the cut, one epoch \
+         after the rejoin) in s: {heals:.2?}"
     );
-    assert!(heal_s <= HEAL_BOUND_S, "the heal took {heal_s} s to settle");
-    let (term, leader) = follows.values().next().unwrap().clone();
-    assert_eq!(leader, "ugv1", "the best-ranked UGV leads again");
-    assert!(term > takeover["term"].as_u64().unwrap());
 }
