@@ -34,6 +34,72 @@ enum Command {
     /// List the agents within a range of a point (a `get` on `pose/*` with
     /// `near=x,y,z,r`).
     Near(NearArgs),
+    /// Validate an agent config file (and the Zenoh config it will run
+    /// with) without joining the mesh; prints what the agent would run.
+    CheckConfig(CheckArgs),
+}
+
+#[derive(Debug, Args)]
+struct CheckArgs {
+    /// The agent config file (TOML).
+    file: PathBuf,
+    #[command(flatten)]
+    overrides: Overrides,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+}
+
+/// `check-config`: the agent file through the same loader as `run`, then
+/// the Zenoh arguments through the same builder; files a Zenoh config
+/// names (TLS certificates and keys) must exist.
+fn run_check(args: &CheckArgs) -> anyhow::Result<()> {
+    let config = AgentConfig::load(&args.file, &args.overrides)?;
+    let zenoh = args
+        .zenoh
+        .to_config()
+        .with_context(|| "the Zenoh configuration".to_string())?;
+    let mut missing = Vec::new();
+    for key in [
+        "transport/link/tls/root_ca_certificate",
+        "transport/link/tls/listen_certificate",
+        "transport/link/tls/listen_private_key",
+        "transport/link/tls/connect_certificate",
+        "transport/link/tls/connect_private_key",
+    ] {
+        if let Ok(v) = zenoh.get_json(key) {
+            if let Ok(Some(path)) = serde_json::from_str::<Option<String>>(&v) {
+                if !std::path::Path::new(&path).is_file() {
+                    missing.push(format!("{key} = {path:?}"));
+                }
+            }
+        }
+    }
+    let mode = zenoh.get_json("mode").unwrap_or_else(|_| "?".into());
+    let lease = zenoh
+        .get_json("transport/link/tx/lease")
+        .unwrap_or_else(|_| "?".into());
+    println!(
+        "{}: agent {} ({:?}) in fleet {}, {} Hz, driver {:?}, timing {:?}; zenoh mode {mode}, lease {lease} ms{}",
+        args.file.display(),
+        config.id,
+        config.kind,
+        config.fleet,
+        config.rate_hz,
+        config.driver,
+        config.timing,
+        match &config.coordinator {
+            Some(c) if c.candidate => "; stands for coordinator",
+            Some(_) => "; follows the coordinator",
+            None => "",
+        }
+    );
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "the Zenoh configuration names files that do not exist: {}",
+            missing.join(", ")
+        );
+    }
+    Ok(())
 }
 
 #[derive(Debug, Args)]
@@ -184,6 +250,7 @@ fn main() -> ExitCode {
         Command::Explain(args) => run_explain(args),
         Command::Run(args) => run_agent(args),
         Command::Near(args) => run_near(args),
+        Command::CheckConfig(args) => run_check(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
