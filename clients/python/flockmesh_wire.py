@@ -1,0 +1,98 @@
+"""Decode Flockmesh wire messages (postcard) in Python.
+
+The layout is documented in schemas/README.md; this module follows it and
+is what tests/tests/python_client.rs runs against a live fleet. It covers
+the messages an outside tool most often reads: Pose and Assignment.
+"""
+
+import math
+import re
+import struct
+
+ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+WIRE_VERSION = "v2"
+
+
+class Reader:
+    def __init__(self, data: bytes):
+        self.data, self.pos = data, 0
+
+    def take(self, n: int) -> bytes:
+        if n > len(self.data) - self.pos:
+            raise ValueError("unexpected end of input")
+        out = self.data[self.pos : self.pos + n]
+        self.pos += n
+        return out
+
+    def varint(self) -> int:  # unsigned LEB128, canonical, <= 64 bits
+        value = 0
+        for i in range(10):
+            b = self.take(1)[0]
+            value |= (b & 0x7F) << (7 * i)
+            if not b & 0x80:
+                if i > 0 and b == 0:
+                    raise ValueError("overlong varint")
+                if value >= 1 << 64:
+                    raise ValueError("varint overflows u64")
+                return value
+        raise ValueError("varint longer than 10 bytes")
+
+    def f64(self) -> float:
+        (v,) = struct.unpack("<d", self.take(8))
+        if not math.isfinite(v):
+            raise ValueError("non-finite float")
+        return v
+
+    def vec3(self) -> list:
+        return [self.f64(), self.f64(), self.f64()]
+
+    def string(self) -> str:
+        return self.take(self.varint()).decode("utf-8")
+
+    def ident(self) -> str:
+        s = self.string()
+        if not ID.fullmatch(s):
+            raise ValueError(f"bad id {s!r}")
+        return s
+
+    def variant(self, names: tuple) -> str:
+        tag = self.varint()
+        if tag >= len(names):
+            raise ValueError(f"unknown variant tag {tag}")
+        return names[tag]
+
+    def end(self) -> None:
+        if self.pos != len(self.data):
+            raise ValueError(f"{len(self.data) - self.pos} trailing bytes")
+
+
+def header(r: Reader) -> dict:
+    sender = r.ident()
+    seq = r.varint()
+    stamp = (r.variant(("Tick", "UnixNanos")), r.varint())
+    return {"sender": sender, "seq": seq, "stamp": stamp}
+
+
+def decode_pose(payload: bytes) -> dict:
+    r = Reader(payload)
+    pose = {
+        "header": header(r),
+        "kind": r.variant(("Uav", "Ugv")),
+        "q": r.vec3(),
+        "p": r.vec3(),
+        "yaw_rad": r.f64(),
+    }
+    r.end()
+    return pose
+
+
+def decode_assignment(payload: bytes) -> dict:
+    r = Reader(payload)
+    out = {"header": header(r), "term": r.varint(), "leader": r.ident(), "clusters": []}
+    for _ in range(r.varint()):
+        ugv = r.ident()
+        centre = r.vec3()
+        members = [r.ident() for _ in range(r.varint())]
+        out["clusters"].append({"ugv": ugv, "centre": centre, "members": members})
+    r.end()
+    return out
