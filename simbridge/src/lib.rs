@@ -7,11 +7,13 @@
 //! - [`metrics`]: DESIGN §7 metrics and the `[expect]` checks.
 //! - [`model`], [`grid`]: robot models and the spatial grid.
 //! - [`report`]: plots of a run folder.
+//! - [`network_effects`]: delay and loss sweeps (docs/network-effects.md).
 
 pub mod grid;
 pub mod mesh;
 pub mod metrics;
 pub mod model;
+pub mod network_effects;
 pub mod output;
 pub mod report;
 pub mod runner;

@@ -52,6 +52,18 @@ enum Command {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
+    /// Sweep communication delay and loss over a scenario (pure runner) and
+    /// print a Markdown table of the outcome (docs/network-effects.md).
+    Study {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Neighbour-view delays (ms, multiples of the scenario's dt).
+        #[arg(long, value_delimiter = ',', default_value = "0,20,60,100,200")]
+        delays_ms: Vec<f64>,
+        /// Update loss probabilities (0 to < 1).
+        #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.3")]
+        losses: Vec<f64>,
+    },
 }
 
 /// How the fleet is simulated.
@@ -137,6 +149,11 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(&args),
         Command::Validate { scenarios } => Ok(validate(&scenarios)),
+        Command::Study {
+            scenario,
+            delays_ms,
+            losses,
+        } => study(&scenario, &delays_ms, &losses),
     };
     match result {
         Ok(code) => code,
@@ -145,6 +162,19 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn study(path: &std::path::Path, delays_ms: &[f64], losses: &[f64]) -> anyhow::Result<ExitCode> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let cells = flockmesh_simbridge::network_effects::sweep(
+        &text,
+        &path.display().to_string(),
+        delays_ms,
+        losses,
+    )?;
+    print!("{}", flockmesh_simbridge::network_effects::table(&cells));
+    Ok(ExitCode::SUCCESS)
 }
 
 fn validate(paths: &[PathBuf]) -> ExitCode {

@@ -174,6 +174,20 @@ fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> anyhow::Error + '_ {
 
 /// Runs `scenario` on the mesh and writes its run folder.
 pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
+    if scenario.neighbour_delay_ticks() > 1 {
+        bail!(
+            "scenario.neighbour_delay_ticks = {}: mesh runs support 0 or 1 (the agents' lockstep \
+             delay); longer delays are a pure-runner study (--mode pure)",
+            scenario.neighbour_delay_ticks()
+        );
+    }
+    if scenario.neighbour_loss() > 0.0 {
+        bail!(
+            "scenario.neighbour_loss = {}: modelled by the pure runner only (--mode pure); over \
+             the mesh, loss is the network's",
+            scenario.neighbour_loss()
+        );
+    }
     let scenario = match options.run.duration_s {
         Some(d) => scenario.clone().with_duration(d)?,
         None => scenario.clone(),

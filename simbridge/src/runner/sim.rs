@@ -66,6 +66,9 @@ pub fn cluster_config(scenario: &Scenario) -> Option<ClusterConfig> {
     })
 }
 
+/// Mixed into the scenario seed for the neighbour-loss draws.
+const LOSS_SEED_SALT: u64 = 0x6c6f_7373_7920_6e65; // "lossy ne"
+
 /// Mixed into the scenario seed for the clusterer's RNG, so that its
 /// k-means++ draws are not the same stream as any agent's noise.
 const CLUSTER_SEED_SALT: u64 = 0x636c_7573_7465_7273; // "clusters"
@@ -134,8 +137,14 @@ pub struct Simulation<'s> {
     ugvs: Vec<UgvState>,
     clusterer: Option<Clusterer>,
     clustered_once: bool,
-    /// Measured `(q, p)` of the previous tick (the delayed view).
-    previous: Option<Vec<(Vec3, Vec3)>>,
+    /// Measured `(q, p)` of the last `neighbour_delay_ticks` ticks, oldest
+    /// first (the delayed view).
+    history: std::collections::VecDeque<Vec<(Vec3, Vec3)>>,
+    /// The view each agent's state last reached the others with (lossy
+    /// neighbour updates keep it).
+    delivered: Option<Vec<(Vec3, Vec3)>>,
+    /// Draws which updates are lost (`neighbour_loss`), id order per tick.
+    loss_rng: rand_chacha::ChaCha8Rng,
     goal_index: Option<usize>,
     /// Per obstacle, the number of knots already announced.
     knots_reached: Vec<usize>,
@@ -330,7 +339,9 @@ impl<'s> Simulation<'s> {
             ugvs,
             clusterer,
             clustered_once: false,
-            previous: None,
+            history: std::collections::VecDeque::new(),
+            delivered: None,
+            loss_rng: rand::SeedableRng::seed_from_u64(scenario.seed() ^ LOSS_SEED_SALT),
             goal_index: None,
             knots_reached: vec![1; scenario.obstacles().len()],
             events,
@@ -462,12 +473,36 @@ impl<'s> Simulation<'s> {
             })
             .collect();
 
-        // 3. The neighbour view.
-        let view: Vec<(Vec3, Vec3)> = match (self.previous.take(), scenario.neighbour_delay_ticks())
-        {
-            (Some(previous), 1) => previous,
-            _ => measured.clone(),
+        // 3. The neighbour view: `neighbour_delay_ticks` old (the oldest
+        // kept while fewer ticks exist), and with `neighbour_loss` an
+        // update lost for everyone keeps its last delivered state.
+        let delay = scenario.neighbour_delay_ticks();
+        let delayed: Vec<(Vec3, Vec3)> = if delay == 0 {
+            measured.clone()
+        } else {
+            self.history
+                .front()
+                .cloned()
+                .unwrap_or_else(|| measured.clone())
         };
+        let loss = scenario.neighbour_loss();
+        let view: Vec<(Vec3, Vec3)> = match self.delivered.take() {
+            Some(last) if loss > 0.0 => delayed
+                .iter()
+                .zip(last)
+                .map(|(&fresh, last)| {
+                    if rand::Rng::random_bool(&mut self.loss_rng, loss) {
+                        last
+                    } else {
+                        fresh
+                    }
+                })
+                .collect(),
+            _ => delayed,
+        };
+        if loss > 0.0 {
+            self.delivered = Some(view.clone());
+        }
 
         // 5. Clustering (4., the UAV candidates, is the local controllers'
         // business: see `local_outputs`).
@@ -730,7 +765,13 @@ impl<'s> Simulation<'s> {
                 neighbours: out.neighbours,
             });
         }
-        self.previous = Some(plan.measured);
+        let delay = self.scenario.neighbour_delay_ticks();
+        if delay > 0 {
+            self.history.push_back(plan.measured);
+            while self.history.len() > delay {
+                self.history.pop_front();
+            }
+        }
         self.tick += 1;
         TickRecord {
             tick: plan.tick,

@@ -450,6 +450,7 @@ pub struct Scenario {
     ticks: u64,
     seed: u64,
     neighbour_delay_ticks: usize,
+    neighbour_loss: f64,
     gains_uav: Gains,
     gains_ugv: Gains,
     formation: FormationSpec,
@@ -609,9 +610,13 @@ impl Scenario {
     pub fn seed(&self) -> u64 {
         self.seed
     }
-    /// Age of neighbour states (0 or 1 tick).
+    /// Age of neighbour states (ticks).
     pub fn neighbour_delay_ticks(&self) -> usize {
         self.neighbour_delay_ticks
+    }
+    /// Probability that an agent's state update is lost for a tick.
+    pub fn neighbour_loss(&self) -> f64 {
+        self.neighbour_loss
     }
     /// Resolved UAV gains.
     pub fn gains_uav(&self) -> &Gains {

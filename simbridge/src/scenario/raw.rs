@@ -121,8 +121,13 @@ pub struct RawHeader {
     /// Seed of every random source of the run.
     #[serde(default)]
     pub seed: u64,
-    /// Age of the neighbour states each agent sees, in ticks (0 or 1).
+    /// Age of the neighbour states each agent sees, in ticks (0 to 500;
+    /// mesh runs: 0 or 1).
     pub neighbour_delay_ticks: Option<i64>,
+    /// Probability that one agent's state update is lost for a tick (all
+    /// receivers then keep its last delivered state); 0 (default) to < 1.
+    /// Pure runs only.
+    pub neighbour_loss: Option<f64>,
 }
 
 /// `[gains]`.

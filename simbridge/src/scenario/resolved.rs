@@ -71,6 +71,13 @@ pub struct ResolvedHeader {
     pub seed: u64,
     /// Neighbour state age (ticks).
     pub neighbour_delay_ticks: usize,
+    /// Neighbour update loss probability (absent when 0).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub neighbour_loss: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// `gains`.
@@ -288,6 +295,7 @@ impl Scenario {
                 ticks: self.ticks,
                 seed: self.seed,
                 neighbour_delay_ticks: self.neighbour_delay_ticks,
+                neighbour_loss: self.neighbour_loss,
             },
             gains: ResolvedGains {
                 uav: self.gains_uav.clone(),

@@ -176,16 +176,23 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
     let ticks = ticks_for(file, header.duration_s, dt_s, "scenario.duration_s")?;
     let neighbour_delay_ticks = match header.neighbour_delay_ticks {
         None => DEFAULT_NEIGHBOUR_DELAY_TICKS,
-        Some(0) => 0,
-        Some(1) => 1,
+        Some(n @ 0..=500) => n as usize,
         Some(other) => {
             return Err(ctx.invalid(
                 "scenario.neighbour_delay_ticks",
                 other.to_string(),
-                "must be 0 or 1",
+                "must be 0 to 500 (ticks)",
             ))
         }
     };
+    let neighbour_loss = header.neighbour_loss.unwrap_or(0.0);
+    if !(neighbour_loss.is_finite() && (0.0..1.0).contains(&neighbour_loss)) {
+        return Err(ctx.invalid(
+            "scenario.neighbour_loss",
+            neighbour_loss.to_string(),
+            "must be a probability >= 0 and < 1",
+        ));
+    }
 
     // [gains]
     let gains_uav = raw
@@ -315,6 +322,7 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         ticks,
         seed: header.seed,
         neighbour_delay_ticks,
+        neighbour_loss,
         gains_uav,
         gains_ugv,
         formation,
