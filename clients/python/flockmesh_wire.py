@@ -86,6 +86,63 @@ def decode_pose(payload: bytes) -> dict:
     return pose
 
 
+CMD_MODES = ("Track", "Hold", "Stop")
+
+
+def decode_robot_cmd(payload: bytes) -> dict:
+    r = Reader(payload)
+    out = {"header": header(r), "tick": r.varint(), "mode": r.variant(CMD_MODES)}
+    kind = r.variant(("Velocity", "WheelSpeeds"))
+    if kind == "Velocity":
+        out["setpoint"] = {"kind": kind, "world": r.vec3(), "body": r.vec3(), "yaw_rate_rad_s": r.f64()}
+    else:
+        out["setpoint"] = {"kind": kind, "rad_s": r.vec3()}
+    r.end()
+    return out
+
+
+class Writer:
+    """The encoding side of Reader (postcard: LEB128 varints, LE floats)."""
+
+    def __init__(self):
+        self.out = bytearray()
+
+    def varint(self, v: int) -> "Writer":
+        if not 0 <= v < 1 << 64:
+            raise ValueError(f"varint out of range: {v}")
+        while True:
+            b = v & 0x7F
+            v >>= 7
+            self.out.append(b | (0x80 if v else 0))
+            if not v:
+                return self
+
+    def f64(self, v: float) -> "Writer":
+        if not math.isfinite(v):
+            raise ValueError(f"non-finite float {v}")
+        self.out += struct.pack("<d", v)
+        return self
+
+    def vec3(self, v) -> "Writer":
+        for x in v:
+            self.f64(float(x))
+        return self
+
+    def ident(self, s: str) -> "Writer":
+        if not ID.fullmatch(s):
+            raise ValueError(f"bad id {s!r}")
+        b = s.encode("utf-8")
+        self.varint(len(b))
+        self.out += b
+        return self
+
+
+def encode_robot_state(sender: str, seq: int, unix_nanos: int, kind: str, q, p, yaw_rad: float, yaw_rate_rad_s: float) -> bytes:
+    w = Writer().ident(sender).varint(seq).varint(1).varint(unix_nanos)
+    w.varint(("Uav", "Ugv").index(kind)).vec3(q).vec3(p).f64(yaw_rad).f64(yaw_rate_rad_s)
+    return bytes(w.out)
+
+
 def decode_assignment(payload: bytes) -> dict:
     r = Reader(payload)
     out = {"header": header(r), "term": r.varint(), "leader": r.ident(), "clusters": []}

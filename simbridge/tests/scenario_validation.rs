@@ -183,12 +183,19 @@ fn too_many_ticks_are_refused() {
 }
 
 #[test]
-fn neighbour_delay_must_be_zero_or_one() {
-    let text =
-        format!("[scenario]\nname = \"t\"\nduration_s = 1.0\nneighbour_delay_ticks = 2\n{ONE_UAV}");
+fn neighbour_delay_and_loss_are_bounded() {
+    let text = format!(
+        "[scenario]\nname = \"t\"\nduration_s = 1.0\nneighbour_delay_ticks = 501\n{ONE_UAV}"
+    );
     assert_refused(
         &text,
-        "FILE: scenario.neighbour_delay_ticks = 2: must be 0 or 1",
+        "FILE: scenario.neighbour_delay_ticks = 501: must be 0 to 500 (ticks)",
+    );
+    let text =
+        format!("[scenario]\nname = \"t\"\nduration_s = 1.0\nneighbour_loss = 1.0\n{ONE_UAV}");
+    assert_refused(
+        &text,
+        "FILE: scenario.neighbour_loss = 1: must be a probability >= 0 and < 1",
     );
 }
 

@@ -1,0 +1,90 @@
+//! The reference Crazyflie bridge (`clients/python/crazyflie_bridge.py`)
+//! with its stand-in radio, driven by a real agent running the deploy
+//! config `deploy/agents/uav.toml`: a goal from the mission station moves
+//! the stand-in towards it; when the agent dies, the bridge's stale-command
+//! safety lands it.
+//!
+//! Needs python3 with the `zenoh` module; without it the test says so and
+//! returns. CI installs it.
+
+use std::process::Command;
+use std::time::Duration;
+
+use flockmesh_tests::{command, describe, free_port, open_router, run, workspace_root, Process};
+
+#[test]
+fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
+    let ok = Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        eprintln!("SKIPPED the_bridge_flies_the_agents_commands_and_lands_when_they_stop: python3 has no zenoh module; pip install eclipse-zenoh");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port().unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let _router = open_router(port).unwrap();
+    let zenoh = [
+        "--mode",
+        "client",
+        "--connect",
+        endpoint.as_str(),
+        "--no-multicast-scouting",
+    ];
+
+    let mut bridge = Command::new("python3");
+    bridge
+        .arg(workspace_root().join("clients/python/crazyflie_bridge.py"))
+        .args([
+            "--id",
+            "uav1",
+            "--fleet",
+            "lab",
+            "--connect",
+            &endpoint,
+            "--sim",
+        ])
+        .args(["--start", "0,0,1", "--seconds", "14"]);
+    let mut bridge = Process::spawn(bridge, dir.path(), "bridge", None).unwrap();
+
+    let mut agent = command("flockmesh-agent").unwrap();
+    agent
+        .arg("run")
+        .arg(workspace_root().join("deploy/agents/uav.toml"))
+        .args(zenoh);
+    let agent = Process::spawn(agent, dir.path(), "agent", None).unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+
+    let mut goal = command("flockmesh-coordinator").unwrap();
+    goal.args(zenoh)
+        .args(["--fleet", "lab", "goal", "--position", "1.0,0.0,1.2"]);
+    let out = run(goal, Duration::from_secs(20)).unwrap();
+    assert!(out.status.success(), "{}", describe(&out));
+
+    std::thread::sleep(Duration::from_secs(7));
+    agent.kill().unwrap();
+    let status = bridge.wait(Duration::from_secs(30)).unwrap();
+    assert!(status.success(), "{}", bridge.logs());
+    let stdout = std::fs::read_to_string(dir.path().join("bridge.stdout")).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(stdout.trim())
+        .unwrap_or_else(|e| panic!("{e}: {stdout}\n{}", bridge.logs()));
+    let q: Vec<f64> = summary["final_q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        q[0] > 0.5,
+        "the stand-in did not fly towards the goal: {summary}\n{}",
+        agent.logs()
+    );
+    assert!(q[2] < 0.05, "the stand-in did not land: {summary}");
+    let events = summary["events"].as_array().unwrap();
+    assert_eq!(events[0]["event"], "landing", "{summary}");
+    assert_eq!(events[0]["reason"], "stale commands", "{summary}");
+    assert_eq!(events.last().unwrap()["event"], "landed", "{summary}");
+    assert_eq!(summary["rejected"], 0, "{summary}");
+}
