@@ -9,144 +9,15 @@
 //! returns (CI runs as root, so it runs there).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use flockmesh_tests::netns::{unavailable, wait_for_file, Hosts};
 use flockmesh_tests::{bin, launch, read_events, workspace_root, write_file, Process};
 
 /// Failover bound after the heal (s), as for kills and pauses.
 const HEAL_BOUND_S: f64 = 2.0;
-
-fn sh(args: &[&str]) -> Result<(), String> {
-    let out = Command::new(args[0])
-        .args(&args[1..])
-        .output()
-        .map_err(|e| format!("{args:?}: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))
-    }
-}
-
-/// Why this test cannot run here, if it cannot.
-fn unavailable() -> Option<String> {
-    // The effective uid, from /proc (no unsafe, no extra crate feature).
-    let euid = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("Uid:"))
-                .and_then(|l| l.split_whitespace().nth(2).map(str::to_owned))
-        });
-    if euid.as_deref() != Some("0") {
-        return Some(format!(
-            "needs root for network namespaces (effective uid {euid:?})"
-        ));
-    }
-    if Command::new("ip").arg("-V").output().is_err() {
-        return Some("needs iproute2 (`ip`)".into());
-    }
-    None
-}
-
-/// A bridge on this host and one namespace per extra host, each joined to
-/// the bridge by a veth pair; everything is removed on drop.
-struct Hosts {
-    tag: String,
-    subnet: u8,
-    names: Vec<String>,
-}
-
-impl Hosts {
-    fn new(names: &[&str]) -> Result<Self, String> {
-        let pid = std::process::id();
-        let tag = format!("fm{}", pid % 10_000);
-        let subnet = (pid % 200 + 20) as u8;
-        let hosts = Hosts {
-            tag: tag.clone(),
-            subnet,
-            names: names.iter().map(|n| n.to_string()).collect(),
-        };
-        let br = hosts.bridge();
-        sh(&["ip", "link", "add", &br, "type", "bridge"])?;
-        sh(&[
-            "ip",
-            "addr",
-            "add",
-            &format!("10.77.{subnet}.1/24"),
-            "dev",
-            &br,
-        ])?;
-        sh(&["ip", "link", "set", &br, "up"])?;
-        for (i, name) in names.iter().enumerate() {
-            let ns = hosts.ns(name);
-            let (outer, inner) = hosts.veth(name);
-            sh(&["ip", "netns", "add", &ns])?;
-            sh(&[
-                "ip", "link", "add", &outer, "type", "veth", "peer", "name", &inner,
-            ])?;
-            sh(&["ip", "link", "set", &inner, "netns", &ns])?;
-            sh(&["ip", "link", "set", &outer, "master", &br, "up"])?;
-            let addr = format!("10.77.{subnet}.{}/24", i + 2);
-            sh(&["ip", "-n", &ns, "addr", "add", &addr, "dev", &inner])?;
-            sh(&["ip", "-n", &ns, "link", "set", &inner, "up"])?;
-            sh(&["ip", "-n", &ns, "link", "set", "lo", "up"])?;
-        }
-        Ok(hosts)
-    }
-
-    fn bridge(&self) -> String {
-        format!("{}br", self.tag)
-    }
-
-    fn ns(&self, name: &str) -> String {
-        format!("{}-{name}", self.tag)
-    }
-
-    /// (bridge side, host side) of `name`'s link.
-    fn veth(&self, name: &str) -> (String, String) {
-        (
-            format!("{}{name}0", self.tag),
-            format!("{}{name}1", self.tag),
-        )
-    }
-
-    fn hub_ip(&self) -> String {
-        format!("10.77.{}.1", self.subnet)
-    }
-
-    /// Cuts (`false`) or heals (`true`) `name`'s link to the bridge.
-    fn link(&self, name: &str, up: bool) -> Result<(), String> {
-        let (outer, _) = self.veth(name);
-        sh(&["ip", "link", "set", &outer, if up { "up" } else { "down" }])
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        for name in &self.names {
-            let _ = sh(&["ip", "link", "del", &self.veth(name).0]);
-            let _ = sh(&["ip", "netns", "del", &self.ns(name)]);
-        }
-        let _ = sh(&["ip", "link", "del", &self.bridge()]);
-    }
-}
-
-fn wait_for_file(path: &Path, timeout: Duration) -> bool {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        if path.is_file() {
-            return true;
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    false
-}
 
 /// One UAV triangle and three UGVs: ugv1 on host `a`, ugv2 and ugv3 on
 /// host `b`, the UAVs with the simbridge on the hub.
