@@ -125,45 +125,39 @@ impl Hosts {
 }
 
 impl Hosts {
+    /// A command that runs `program` on host `name` (in its namespace).
+    pub fn command(&self, name: &str, program: impl AsRef<std::ffi::OsStr>) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.ns(name)]).arg(program);
+        c
+    }
+
     /// Drops `percent` % of the packets host `name` receives (nftables
     /// `numgen random` in its namespace): WiFi-like loss on a real link.
     pub fn receive_loss(&self, name: &str, percent: u32) -> Result<(), String> {
         let ns = self.ns(name);
-        sh(&[
-            "ip", "netns", "exec", &ns, "nft", "add", "table", "inet", "fmloss",
-        ])?;
-        sh(&[
-            "ip",
-            "netns",
-            "exec",
-            &ns,
-            "nft",
-            "add",
-            "chain",
-            "inet",
-            "fmloss",
-            "in",
-            "{ type filter hook input priority 0 ; }",
-        ])?;
-        sh(&[
-            "ip",
-            "netns",
-            "exec",
-            &ns,
-            "nft",
-            "add",
-            "rule",
-            "inet",
-            "fmloss",
-            "in",
-            "numgen",
-            "random",
-            "mod",
-            "100",
-            "<",
-            &percent.to_string(),
-            "drop",
-        ])
+        let percent = percent.to_string();
+        let nft: [&[&str]; 3] = [
+            &["add", "table", "inet", "fmloss"],
+            &[
+                "add",
+                "chain",
+                "inet",
+                "fmloss",
+                "in",
+                "{ type filter hook input priority 0 ; }",
+            ],
+            &[
+                "add", "rule", "inet", "fmloss", "in", "numgen", "random", "mod", "100", "<",
+                &percent, "drop",
+            ],
+        ];
+        for args in nft {
+            let mut all = vec!["ip", "netns", "exec", ns.as_str(), "nft"];
+            all.extend_from_slice(args);
+            sh(&all)?;
+        }
+        Ok(())
     }
 }
 

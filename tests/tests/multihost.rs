@@ -52,10 +52,8 @@ fn a_formation_converges_across_hosts_with_ten_percent_loss() {
     let agent = bin("flockmesh-agent").unwrap();
     let mut agents = Vec::new();
     for (id, host) in ids.iter().zip(["a", "b", "c"]) {
-        let mut cmd = Command::new("ip");
-        cmd.args(["netns", "exec", &hosts.ns(host)])
-            .arg(&agent)
-            .arg("run")
+        let mut cmd = hosts.command(host, &agent);
+        cmd.arg("run")
             .arg(run.join("agents").join(format!("{id}.toml")))
             .args([
                 "--mode",

@@ -96,11 +96,7 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     for (id, host) in &placement {
         let file: PathBuf = run.join("agents").join(format!("{id}.toml"));
         let mut cmd = match host {
-            Some(h) => {
-                let mut c = Command::new("ip");
-                c.args(["netns", "exec", &hosts.ns(h)]).arg(&agent);
-                c
-            }
+            Some(h) => hosts.command(h, &agent),
             None => Command::new(&agent),
         };
         cmd.arg("run").arg(&file).args([

@@ -69,18 +69,15 @@ fn peers_find_each_other_by_multicast_across_hosts() {
     let agent_file = write_file(dir.path(), "uav1.toml", &agent_file).unwrap();
 
     let agent_bin = bin("flockmesh-agent").unwrap();
-    let mut agent = Command::new("ip");
+    let mut agent = hosts.command("a", &agent_bin);
     agent
-        .args(["netns", "exec", &hosts.ns("a")])
-        .arg(&agent_bin)
         .arg("run")
         .arg(&agent_file)
         .arg("--config")
         .arg(&cfg_a);
     let agent = Process::spawn(agent, dir.path(), "agent", None).unwrap();
-    let mut robot = Command::new("ip");
+    let mut robot = hosts.command("a", "python3");
     robot
-        .args(["netns", "exec", &hosts.ns("a"), "python3"])
         .arg(workspace_root().join("clients/python/crazyflie_bridge.py"))
         .args([
             "--id",
@@ -98,23 +95,21 @@ fn peers_find_each_other_by_multicast_across_hosts() {
     // From host b, with nothing but multicast to go on.
     let mut found = None;
     for _ in 0..5 {
-        let mut near = Command::new("ip");
-        near.args(["netns", "exec", &hosts.ns("b")])
-            .arg(&agent_bin)
-            .args([
-                "near",
-                "--at",
-                "0,0,1",
-                "--range",
-                "3",
-                "--fleet",
-                "wifi",
-                "--json",
-                "--timeout-s",
-                "2",
-            ])
-            .arg("--config")
-            .arg(&cfg_b);
+        let mut near = hosts.command("b", &agent_bin);
+        near.args([
+            "near",
+            "--at",
+            "0,0,1",
+            "--range",
+            "3",
+            "--fleet",
+            "wifi",
+            "--json",
+            "--timeout-s",
+            "2",
+        ])
+        .arg("--config")
+        .arg(&cfg_b);
         let out = run(near, Duration::from_secs(30)).unwrap();
         assert!(out.status.success(), "{}", describe(&out));
         let list: serde_json::Value = serde_json::from_slice(&out.stdout)

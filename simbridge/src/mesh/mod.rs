@@ -544,10 +544,11 @@ fn ordered_outputs(
 
 /// `id`'s yaw at the tick of `plan` (0 for an unknown id).
 fn yaw_of(scenario: &Scenario, plan: &TickPlan, id: &str) -> f64 {
+    // Agents are sorted by id (and the plan follows their order).
     scenario
         .agents()
-        .iter()
-        .position(|a| a.id == id)
+        .binary_search_by(|a| a.id.as_str().cmp(id))
+        .ok()
         .and_then(|i| plan.yaw_rad.get(i).copied())
         .unwrap_or(0.0)
 }
