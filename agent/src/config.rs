@@ -15,7 +15,12 @@
 //! rate_hz = 50.0             # realtime control rate
 //! driver = "sim"             # sim | external
 //! timing = "realtime"        # realtime | lockstep (lockstep needs driver sim)
-//! neighbour_delay_ticks = 0  # lockstep: neighbour poses stamped t - delay (0 or 1)
+//! neighbour_delay_ticks = 0  # lockstep: neighbour poses stamped t - delay (0 to 500)
+//! pose_cell_m = 4.0          # sharded pose keys with this cell size (>= r); absent: flat
+//! receive_delay_ms = 0.0     # realtime: hold what other robots say this long (0 to 10000)
+//! receive_jitter_ms = 0.0    # ... plus a uniform jitter in [0, this)
+//! receive_loss = 0.0         # realtime: drop this share of received poses/assignments (< 1)
+//! receive_loss_seed = 0      # ... seeded draws (mixed with the id)
 //! lockstep_timeout_s = 5.0   # lockstep: max wait for the roster's poses of a tick
 //! staleness_s = 0.5          # neighbour entries older than this are dropped
 //! hold_after_s = 0.5         # no own state this long -> Hold
@@ -164,8 +169,21 @@ pub struct RawAgentConfig {
     pub driver: Option<DriverKind>,
     /// Default `realtime`.
     pub timing: Option<Timing>,
-    /// 0 (default) or 1.
+    /// 0 (default) to 500.
     pub neighbour_delay_ticks: Option<u64>,
+    /// Sharded pose keys with this cell size (m, at least r); absent: the
+    /// flat layout.
+    pub pose_cell_m: Option<f64>,
+    /// Realtime: what other robots say is held this long before the
+    /// agent sees it (network-effects studies); default 0.
+    pub receive_delay_ms: Option<f64>,
+    /// Realtime: plus a uniform jitter below this; default 0.
+    pub receive_jitter_ms: Option<f64>,
+    /// Realtime: share of received poses and assignments dropped on
+    /// purpose (network-effects studies); default 0.
+    pub receive_loss: Option<f64>,
+    /// Seed of the `receive_loss` draws (mixed with the id); default 0.
+    pub receive_loss_seed: Option<u64>,
     /// Default 5 s.
     pub lockstep_timeout_s: Option<f64>,
     /// Default 0.5 s.
@@ -261,8 +279,18 @@ pub struct AgentConfig {
     pub driver: DriverKind,
     /// Loop timing (lockstep implies driver sim).
     pub timing: Timing,
-    /// Lockstep neighbour delay: 0 or 1 tick.
+    /// Lockstep neighbour delay in ticks (0 to 500).
     pub neighbour_delay_ticks: u64,
+    /// The sharded pose layout's cell size (m); `None`: flat layout.
+    pub pose_cell_m: Option<f64>,
+    /// Realtime: the receive delay of what other robots say.
+    pub receive_delay: Duration,
+    /// Realtime: the receive delay's jitter bound.
+    pub receive_jitter: Duration,
+    /// Realtime: share of received poses and assignments dropped on purpose.
+    pub receive_loss: f64,
+    /// Seed of the `receive_loss` draws.
+    pub receive_loss_seed: u64,
     /// Lockstep: longest wait for the roster's poses of one tick.
     pub lockstep_timeout: Duration,
     /// Realtime: neighbour entries this old are stale.
@@ -361,6 +389,9 @@ fn seconds(field: &'static str, value: Option<f64>, default: f64) -> Result<Dura
 }
 
 impl AgentConfig {
+    /// The longest lockstep neighbour delay (10 s at 50 Hz), as in scenarios.
+    pub const MAX_NEIGHBOUR_DELAY_TICKS: u64 = 500;
+
     /// Reads, overrides and validates the file at `path`.
     pub fn load(path: &Path, overrides: &Overrides) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
@@ -424,13 +455,41 @@ impl AgentConfig {
             ));
         }
         let neighbour_delay_ticks = raw.neighbour_delay_ticks.unwrap_or(0);
-        if neighbour_delay_ticks > 1 {
+        if neighbour_delay_ticks > Self::MAX_NEIGHBOUR_DELAY_TICKS {
             return Err(invalid(
                 "neighbour_delay_ticks",
                 neighbour_delay_ticks,
-                "must be 0 or 1",
+                "must be 0 to 500",
             ));
         }
+        let receive_loss = raw.receive_loss.unwrap_or(0.0);
+        if !(0.0..1.0).contains(&receive_loss) {
+            return Err(invalid("receive_loss", receive_loss, "must be in [0, 1)"));
+        }
+        if receive_loss > 0.0 && timing == Timing::Lockstep {
+            return Err(invalid(
+                "receive_loss",
+                receive_loss,
+                "realtime only (a lost pose would stall a lockstep tick until its timeout)",
+            ));
+        }
+        let receive_loss_seed = raw.receive_loss_seed.unwrap_or(0);
+        let millis = |field: &'static str, v: Option<f64>| -> Result<Duration, ConfigError> {
+            let v = v.unwrap_or(0.0);
+            if !(0.0..=10_000.0).contains(&v) {
+                return Err(invalid(field, v, "must be in [0, 10000] ms"));
+            }
+            if v > 0.0 && timing == Timing::Lockstep {
+                return Err(invalid(
+                    field,
+                    v,
+                    "realtime only (lockstep delays by neighbour_delay_ticks)",
+                ));
+            }
+            Ok(Duration::from_secs_f64(v / 1000.0))
+        };
+        let receive_delay = millis("receive_delay_ms", raw.receive_delay_ms)?;
+        let receive_jitter = millis("receive_jitter_ms", raw.receive_jitter_ms)?;
         let lockstep_timeout = seconds("lockstep_timeout_s", raw.lockstep_timeout_s, 5.0)?;
         let staleness = seconds("staleness_s", raw.staleness_s, 0.5)?;
         let hold_after = seconds("hold_after_s", raw.hold_after_s, 0.5)?;
@@ -443,6 +502,28 @@ impl AgentConfig {
             ));
         }
         let gains = raw.gains.resolve()?;
+        let pose_cell_m = match raw.pose_cell_m {
+            None => None,
+            Some(c) if !(c.is_finite() && c <= 1e6) => {
+                return Err(invalid("pose_cell_m", c, "must be finite and <= 1e6 m"));
+            }
+            Some(c) if c < gains.r => {
+                return Err(ConfigError::Invalid {
+                    field: "pose_cell_m".into(),
+                    value: format!("{c} (r = {})", gains.r),
+                    requirement: "must be at least the interaction range r, or a neighbour \
+                                  could be outside the 3 x 3 cells subscribed",
+                });
+            }
+            Some(c) if timing == Timing::Lockstep => {
+                return Err(invalid(
+                    "pose_cell_m",
+                    c,
+                    "realtime only (a lockstep tick waits for every roster pose)",
+                ));
+            }
+            Some(c) => Some(c),
+        };
         let formation = match raw.formation.kind.as_deref().unwrap_or("lattice") {
             "lattice" => {
                 if raw.formation.points.is_some() {
@@ -565,11 +646,16 @@ impl AgentConfig {
             driver,
             timing,
             neighbour_delay_ticks,
+            receive_delay,
+            receive_jitter,
+            receive_loss,
+            receive_loss_seed,
             lockstep_timeout,
             staleness,
             hold_after,
             stop_after,
             gains,
+            pose_cell_m,
             formation,
             limits,
             ugv,

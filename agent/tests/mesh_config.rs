@@ -71,8 +71,24 @@ fn errors_name_the_field_and_the_value() {
         "rate_hz = -5: must be finite, > 0 and <= 10000"
     );
     assert_eq!(
-        err("id = \"u\"\nkind = \"uav\"\nneighbour_delay_ticks = 2\n"),
-        "neighbour_delay_ticks = 2: must be 0 or 1"
+        err("id = \"u\"\nkind = \"uav\"\nneighbour_delay_ticks = 501\n"),
+        "neighbour_delay_ticks = 501: must be 0 to 500"
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nreceive_loss = 1.0\n"),
+        "receive_loss = 1: must be in [0, 1)"
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\ntiming = \"lockstep\"\nreceive_loss = 0.1\n"),
+        "receive_loss = 0.1: realtime only (a lost pose would stall a lockstep tick until its timeout)"
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nreceive_delay_ms = -1.0\n"),
+        "receive_delay_ms = -1: must be in [0, 10000] ms"
+    );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\ntiming = \"lockstep\"\nreceive_jitter_ms = 5.0\n"),
+        "receive_jitter_ms = 5: realtime only (lockstep delays by neighbour_delay_ticks)"
     );
     assert!(
         err("id = \"u\"\nkind = \"uav\"\ndriver = \"external\"\ntiming = \"lockstep\"\n")

@@ -54,7 +54,7 @@ def main() -> int:
 
     session = zenoh.open(conf)
     subs = [
-        session.declare_subscriber(f"{prefix}/pose/*", on_pose),
+        session.declare_subscriber(f"{prefix}/pose/**", on_pose),  # both pose layouts
         session.declare_subscriber(f"{prefix}/coord/assignment", on_assignment),
     ]
     time.sleep(seconds)

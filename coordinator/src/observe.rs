@@ -100,7 +100,7 @@ async fn subscribe(
                     let Ok(p) = parse_key(s.key_expr().as_str()) else {
                         return;
                     };
-                    if let Topic::Pose { id } = p.topic {
+                    if let Topic::Pose { id } | Topic::CellPose { id, .. } = p.topic {
                         if let Ok(m) = decode::<Pose>(&s.payload().to_bytes()) {
                             let _ = t.send(Seen::Pose(id.into_string(), m));
                         }

@@ -10,6 +10,7 @@
 //! | builder | key (after `flockmesh/v2/<fleet>/`) | payload |
 //! |---|---|---|
 //! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
+//! | [`Keys::cell_pose`] | `pose/<cx>/<cy>/<id>` | [`Pose`](crate::Pose), sharded layout |
 //! | [`Keys::robot_state`] | `robot/<id>/state` | [`RobotState`](crate::RobotState) |
 //! | [`Keys::robot_cmd`] | `robot/<id>/cmd` | [`RobotCmd`](crate::RobotCmd) |
 //! | [`Keys::goal`] | `goal` | [`Goal`](crate::Goal) |
@@ -21,6 +22,14 @@
 //! | [`Keys::telemetry`] | `telemetry/<id>` | [`Telemetry`](crate::Telemetry) |
 //! | [`Keys::sim_clock`] | `sim/clock` | [`SimClock`](crate::SimClock) |
 //! | [`Keys::alive`] | `alive/<id>` | none: every agent's liveliness token |
+//!
+//! **Sharded pose layout.** A large fleet publishes each pose under the
+//! horizontal grid [`Cell`] the agent is in (cell size at least the
+//! interaction range r), so an agent subscribes to the 3 × 3 cells around
+//! its own ([`Keys::cell_poses`], [`Cell::neighbourhood`]): every neighbour
+//! within r is in them, and what it receives no longer grows with the
+//! fleet. The flat layout (`pose/<id>`) stays for small fleets;
+//! [`Keys::all_poses`] (`pose/**`) matches both.
 //!
 //! Wildcards for subscribers: [`Keys::all_poses`], [`Keys::all_robot_states`],
 //! [`Keys::all_robot_cmds`], [`Keys::all_obstacles`],
@@ -36,16 +45,67 @@ pub const KEY_ROOT: &str = "flockmesh";
 /// (field order, field type, variant order) or of a key's shape.
 pub const WIRE_VERSION: &str = "v2";
 
+/// A cell of the horizontal pose grid: `(⌊x / s⌋, ⌊y / s⌋)` for cell
+/// size `s` (m). Heights are not sharded: fleets spread over the ground,
+/// and one column of cells costs nothing when it is empty.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct Cell {
+    /// Column, `⌊x / s⌋`.
+    pub x: i32,
+    /// Row, `⌊y / s⌋`.
+    pub y: i32,
+}
+
+impl Cell {
+    /// The cell holding position `q` for cell size `size` (> 0); far
+    /// outside the i32 range (or not finite) saturates to the edge cell.
+    pub fn of(q: [f64; 3], size: f64) -> Self {
+        let idx = |v: f64| {
+            let c = (v / size).floor();
+            if c.is_nan() {
+                0
+            } else {
+                c.clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+            }
+        };
+        Cell {
+            x: idx(q[0]),
+            y: idx(q[1]),
+        }
+    }
+
+    /// This cell and its eight neighbours, row by row: with a cell size of
+    /// at least r, every point within r of a point in this cell is in one
+    /// of them.
+    pub fn neighbourhood(self) -> [Cell; 9] {
+        let mut out = [self; 9];
+        let mut i = 0;
+        for dy in -1..=1 {
+            for dx in -1..=1 {
+                out[i] = Cell {
+                    x: self.x.saturating_add(dx),
+                    y: self.y.saturating_add(dy),
+                };
+                i += 1;
+            }
+        }
+        out
+    }
+}
+
 /// The topic of a concrete key, with the ids it carries.
-///
-/// Non-exhaustive: a later version adds a spatially sharded pose key (a
-/// pose key that also names a spatial cell, so an agent subscribes only to
-/// the cells near it) as a new variant.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum Topic {
     /// `pose/<id>`.
     Pose {
+        /// The publishing agent.
+        id: AgentId,
+    },
+    /// `pose/<cx>/<cy>/<id>`: the sharded layout.
+    CellPose {
+        /// The cell the agent was in when it published.
+        cell: Cell,
         /// The publishing agent.
         id: AgentId,
     },
@@ -96,7 +156,7 @@ impl Topic {
     /// topic, or `None` for a liveliness token.
     pub fn payload(&self) -> Option<&'static str> {
         Some(match self {
-            Topic::Pose { .. } => "Pose",
+            Topic::Pose { .. } | Topic::CellPose { .. } => "Pose",
             Topic::RobotState { .. } => "RobotState",
             Topic::RobotCmd { .. } => "RobotCmd",
             Topic::Goal => "Goal",
@@ -151,6 +211,14 @@ pub enum KeyError {
         key: String,
         /// The part after `flockmesh/v2/<fleet>/`.
         rest: String,
+    },
+    /// A cell chunk of a sharded pose key is not a decimal i32.
+    #[error("key {key:?}: cell chunk {chunk:?} is not an integer")]
+    BadCell {
+        /// The key (truncated for display).
+        key: String,
+        /// The chunk.
+        chunk: String,
     },
     /// An id chunk is not a valid id (wildcards included).
     #[error("key {key:?}: {source}")]
@@ -209,6 +277,17 @@ impl Keys {
     /// queries (neighbours within range) on it.
     pub fn pose(&self, id: &AgentId) -> String {
         self.key(format_args!("pose/{id}"))
+    }
+
+    /// `…/pose/<cx>/<cy>/<id>`: the agent's pose in the sharded layout,
+    /// under the cell it is in.
+    pub fn cell_pose(&self, cell: Cell, id: &AgentId) -> String {
+        self.key(format_args!("pose/{}/{}/{id}", cell.x, cell.y))
+    }
+
+    /// `…/pose/<cx>/<cy>/*`: every pose published in `cell`.
+    pub fn cell_poses(&self, cell: Cell) -> String {
+        self.key(format_args!("pose/{}/{}/*", cell.x, cell.y))
     }
 
     /// `…/robot/<id>/state`: the robot's measured
@@ -276,6 +355,7 @@ impl Keys {
     pub fn topic(&self, topic: &Topic) -> String {
         match topic {
             Topic::Pose { id } => self.pose(id),
+            Topic::CellPose { cell, id } => self.cell_pose(*cell, id),
             Topic::RobotState { id } => self.robot_state(id),
             Topic::RobotCmd { id } => self.robot_cmd(id),
             Topic::Goal => self.goal(),
@@ -290,9 +370,9 @@ impl Keys {
         }
     }
 
-    /// `…/pose/*`: every agent's pose.
+    /// `…/pose/**`: every agent's pose, in either layout.
     pub fn all_poses(&self) -> String {
-        self.key(format_args!("pose/*"))
+        self.key(format_args!("pose/**"))
     }
 
     /// `…/robot/*/state`: every robot's measured state.
@@ -364,8 +444,24 @@ pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
             source,
         })
     };
+    let cell = |s: &str| {
+        // Decimal only: i32's parser also takes a leading `+`, which would
+        // give one cell two spellings.
+        let canonical = s.parse::<i32>().ok().filter(|v| v.to_string() == s);
+        canonical.ok_or_else(|| KeyError::BadCell {
+            key: shown(key),
+            chunk: shown(s),
+        })
+    };
     let topic = match rest.as_slice() {
         ["pose", id] => Topic::Pose { id: agent(id)? },
+        ["pose", cx, cy, id] => Topic::CellPose {
+            cell: Cell {
+                x: cell(cx)?,
+                y: cell(cy)?,
+            },
+            id: agent(id)?,
+        },
         ["robot", id, "state"] => Topic::RobotState { id: agent(id)? },
         ["robot", id, "cmd"] => Topic::RobotCmd { id: agent(id)? },
         ["goal"] => Topic::Goal,
@@ -412,7 +508,10 @@ mod tests {
         assert_eq!(k.estop(), "flockmesh/v2/lund/estop");
         assert_eq!(k.telemetry(&id), "flockmesh/v2/lund/telemetry/uav-1");
         assert_eq!(k.sim_clock(), "flockmesh/v2/lund/sim/clock");
-        assert_eq!(k.all_poses(), "flockmesh/v2/lund/pose/*");
+        assert_eq!(k.all_poses(), "flockmesh/v2/lund/pose/**");
+        let c = Cell { x: -3, y: 12 };
+        assert_eq!(k.cell_pose(c, &id), "flockmesh/v2/lund/pose/-3/12/uav-1");
+        assert_eq!(k.cell_poses(c), "flockmesh/v2/lund/pose/-3/12/*");
         assert_eq!(k.all_robot_states(), "flockmesh/v2/lund/robot/*/state");
         assert_eq!(k.all_robot_cmds(), "flockmesh/v2/lund/robot/*/cmd");
         assert_eq!(k.all_obstacles(), "flockmesh/v2/lund/obstacle/*");
@@ -493,5 +592,37 @@ mod tests {
         assert_eq!(Topic::Candidate { id: id.clone() }.payload(), None);
         assert_eq!(Topic::Alive { id }.payload(), None);
         assert_eq!(Topic::SimClock.payload(), Some(crate::SimClock::NAME));
+    }
+
+    #[test]
+    fn cells_floor_and_saturate() {
+        assert_eq!(Cell::of([0.0, 0.0, 5.0], 4.0), Cell { x: 0, y: 0 });
+        assert_eq!(Cell::of([3.999, -0.001, 0.0], 4.0), Cell { x: 0, y: -1 });
+        assert_eq!(Cell::of([-4.0, 8.0, 0.0], 4.0), Cell { x: -1, y: 2 });
+        assert_eq!(
+            Cell::of([1e300, f64::NAN, 0.0], 1.0),
+            Cell { x: i32::MAX, y: 0 }
+        );
+        let n = Cell { x: 5, y: -2 }.neighbourhood();
+        assert_eq!(n.len(), 9);
+        assert!(n.contains(&Cell { x: 4, y: -3 }) && n.contains(&Cell { x: 6, y: -1 }));
+        assert_eq!(n[4], Cell { x: 5, y: -2 });
+    }
+
+    #[test]
+    fn cell_pose_keys_round_trip_and_bad_cells_are_named() {
+        let k = keys();
+        let id = AgentId::new("uav7").unwrap();
+        let c = Cell { x: i32::MIN, y: 0 };
+        let parsed = parse_key(&k.cell_pose(c, &id)).unwrap();
+        assert_eq!(parsed.topic, Topic::CellPose { cell: c, id });
+        for bad in ["+1", "01", "1.5", "x", "99999999999"] {
+            let key = format!("flockmesh/v2/lund/pose/{bad}/0/uav1");
+            let err = parse_key(&key).unwrap_err();
+            assert!(
+                matches!(&err, KeyError::BadCell { chunk, .. } if chunk == bad),
+                "{bad}: {err}"
+            );
+        }
     }
 }

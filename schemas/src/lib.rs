@@ -56,7 +56,7 @@ pub mod keys;
 pub mod reject;
 
 pub use id::{AgentId, FleetName, IdError, ObstacleId};
-pub use keys::{parse_key, KeyError, Keys, ParsedKey, Topic};
+pub use keys::{parse_key, Cell, KeyError, Keys, ParsedKey, Topic};
 pub use messages::{
     Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, Goal, Header, Message, Obstacle,
     Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,

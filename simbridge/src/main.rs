@@ -63,7 +63,29 @@ enum Command {
         /// Update loss probabilities (0 to < 1).
         #[arg(long, value_delimiter = ',', default_value = "0,0.1,0.3")]
         losses: Vec<f64>,
+        /// Where each cell runs: `pure` (in process, seconds for a whole
+        /// sweep) or `realtime` (one agent process per robot over Zenoh on
+        /// the wall clock, each with a receive-delay and receive-loss
+        /// stage, faults injected; a cell takes the scenario's duration).
+        #[arg(long, value_enum, default_value_t = Over::Pure)]
+        over: Over,
+        /// `--over realtime`: the folder for the cells' run folders
+        /// (`d<ms>-l<percent>`); default `runs/study-<scenario name>`.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// `--over realtime`: the agent binary (default: next to this one).
+        #[arg(long)]
+        agent_bin: Option<PathBuf>,
     },
+}
+
+/// Where a study's cells run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Over {
+    /// The pure runner.
+    Pure,
+    /// The real mesh on the wall clock.
+    Realtime,
 }
 
 /// How the fleet is simulated.
@@ -114,6 +136,11 @@ struct RunArgs {
     /// long a paused agent stays "alive" [default: the field config's 1000].
     #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
     lease_ms: Option<u64>,
+    /// Mesh realtime: sharded pose keys with cells this wide (m, at least
+    /// the interaction range r): each UAV agent subscribes to the 3 x 3
+    /// cells around it instead of every pose [default: the flat layout].
+    #[arg(long, value_name = "M")]
+    pose_cell_m: Option<f64>,
     /// Mesh lockstep: seconds to wait for one tick's commands.
     #[arg(long, value_name = "S", default_value_t = 5.0)]
     tick_timeout: f64,
@@ -153,7 +180,10 @@ fn main() -> ExitCode {
             scenario,
             delays_ms,
             losses,
-        } => study(&scenario, &delays_ms, &losses),
+            over,
+            out,
+            agent_bin,
+        } => study(&scenario, &delays_ms, &losses, over, out, agent_bin),
     };
     match result {
         Ok(code) => code,
@@ -164,16 +194,66 @@ fn main() -> ExitCode {
     }
 }
 
-fn study(path: &std::path::Path, delays_ms: &[f64], losses: &[f64]) -> anyhow::Result<ExitCode> {
+fn study(
+    path: &std::path::Path,
+    delays_ms: &[f64],
+    losses: &[f64],
+    over: Over,
+    out: Option<PathBuf>,
+    agent_bin: Option<PathBuf>,
+) -> anyhow::Result<ExitCode> {
+    use flockmesh_simbridge::network_effects::{self as ne, Outcome, StudyError};
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let cells = flockmesh_simbridge::network_effects::sweep(
-        &text,
-        &path.display().to_string(),
-        delays_ms,
-        losses,
-    )?;
-    print!("{}", flockmesh_simbridge::network_effects::table(&cells));
+    let origin = path.display().to_string();
+    let cells = match over {
+        Over::Pure => ne::sweep(&text, &origin, delays_ms, losses)?,
+        Over::Realtime => {
+            let name = Scenario::from_toml_str(&text, &origin)?.name().to_owned();
+            let root = out.unwrap_or_else(|| PathBuf::from("runs").join(format!("study-{name}")));
+            let binary = match agent_bin {
+                Some(p) => p,
+                None => default_agent_binary()?,
+            };
+            ne::sweep_with(&text, &origin, delays_ms, losses, |s, label| {
+                let dir = root.join(label);
+                eprintln!(
+                    "study: {label} ({} s, realtime) -> {}",
+                    s.duration_s(),
+                    dir.display()
+                );
+                let mesh = MeshOptions::new(
+                    RunOptions::new(&dir),
+                    MeshMode::Realtime,
+                    Agents::Spawn {
+                        binary: binary.clone(),
+                    },
+                );
+                let fail = |reason: String| StudyError::Mesh {
+                    cell: label.to_owned(),
+                    reason,
+                };
+                let summary = run_mesh(s, &mesh).map_err(|e| fail(format!("{e:#}")))?;
+                let events: Vec<serde_json::Value> =
+                    std::fs::read_to_string(dir.join("events.jsonl"))
+                        .map_err(|e| fail(format!("events.jsonl: {e}")))?
+                        .lines()
+                        .filter_map(|l| serde_json::from_str(l).ok())
+                        .collect();
+                let ugvs: Vec<String> = s
+                    .agents()
+                    .iter()
+                    .filter(|a| a.kind == flockmesh_simbridge::scenario::AgentKind::Ugv)
+                    .map(|a| a.id.clone())
+                    .collect();
+                Ok(Outcome {
+                    metrics: summary.metrics,
+                    failovers_s: ne::failovers(&events, &ugvs),
+                })
+            })?
+        }
+    };
+    print!("{}", ne::table(&cells));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -277,6 +357,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             mesh.listen = args.listen.clone();
             mesh.ready_timeout = seconds("ready-timeout", args.ready_timeout)?;
             mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
+            mesh.pose_cell_m = args.pose_cell_m;
             if let Some(ms) = args.lease_ms {
                 mesh.lease_ms = ms;
             }

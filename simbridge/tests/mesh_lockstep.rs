@@ -34,9 +34,13 @@ fn scenario() -> PathBuf {
 }
 
 fn run(mode: &str, out: &Path, duration: &str) {
+    run_file(&scenario(), mode, out, duration);
+}
+
+fn run_file(file: &Path, mode: &str, out: &Path, duration: &str) {
     let mut cmd = Command::new(simbridge());
     cmd.arg("run")
-        .arg(scenario())
+        .arg(file)
         .args(["--mode", mode, "--no-plots", "--duration", duration])
         .arg("--out")
         .arg(out);
@@ -90,6 +94,47 @@ fn lockstep_is_reproducible_and_equals_pure() {
             "{id}.log"
         );
     }
+}
+
+/// The delay stage of the mesh is faithful: with a neighbour delay of 12
+/// ticks, the agents (reading their neighbours' poses of tick t − 12 from
+/// their pose buffers) compute exactly what the pure runner computes, and
+/// the delay changes the trajectory.
+#[test]
+fn a_longer_delay_over_the_mesh_equals_pure() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let text = std::fs::read_to_string(scenario()).expect("demo-quick.toml");
+    assert!(text.contains("neighbour_delay_ticks = 1\n"));
+    let file = dir.path().join("delay12.toml");
+    std::fs::write(
+        &file,
+        text.replace(
+            "neighbour_delay_ticks = 1\n",
+            "neighbour_delay_ticks = 12\n",
+        ),
+    )
+    .expect("write the scenario");
+    let (mesh, pure, plain) = (
+        dir.path().join("m"),
+        dir.path().join("p"),
+        dir.path().join("d1"),
+    );
+    run_file(&file, "lockstep", &mesh, "1.0");
+    run_file(&file, "pure", &pure, "1.0");
+    run("pure", &plain, "1.0");
+    let agents = std::fs::read_to_string(mesh.join("agents/uav1.toml")).expect("uav1.toml");
+    assert!(agents.contains("neighbour_delay_ticks = 12"), "{agents}");
+    let (tm, tp) = (trajectory(&mesh), trajectory(&pure));
+    assert_eq!(tm.lines().count(), 201);
+    if tm != tp {
+        let first = tm
+            .lines()
+            .zip(tp.lines())
+            .find(|(x, y)| x != y)
+            .map(|(x, y)| format!("mesh: {x}\npure: {y}"));
+        panic!("delayed lockstep differs from pure:\n{first:?}");
+    }
+    assert_ne!(tp, trajectory(&plain), "12 ticks of delay changed nothing");
 }
 
 fn process_alive(pid: i32) -> bool {

@@ -46,12 +46,18 @@ pub fn unavailable() -> Option<String> {
 }
 
 /// A bridge on this host and one namespace per extra host, each joined to
-/// the bridge by a veth pair; everything is removed on drop.
+/// the bridge by a veth pair ([`Hosts::new`]), or two subnets joined only
+/// by a router host ([`Hosts::routed`]); everything is removed on drop.
 #[derive(Debug)]
 pub struct Hosts {
     tag: String,
     subnet: u8,
     names: Vec<String>,
+    /// Bridges and bridge-side veth ends to delete on drop.
+    bridges: Vec<String>,
+    outers: Vec<String>,
+    /// Each host's address.
+    addrs: std::collections::BTreeMap<String, String>,
 }
 
 impl Hosts {
@@ -61,10 +67,13 @@ impl Hosts {
         let pid = std::process::id();
         let tag = format!("fm{}", pid % 10_000);
         let subnet = (pid % 200 + 20) as u8;
-        let hosts = Hosts {
+        let mut hosts = Hosts {
             tag: tag.clone(),
             subnet,
             names: names.iter().map(|n| n.to_string()).collect(),
+            bridges: vec![format!("{tag}br")],
+            outers: Vec::new(),
+            addrs: Default::default(),
         };
         let br = hosts.bridge();
         sh(&["ip", "link", "add", &br, "type", "bridge"])?;
@@ -78,23 +87,143 @@ impl Hosts {
         ])?;
         sh(&["ip", "link", "set", &br, "up"])?;
         for (i, name) in names.iter().enumerate() {
-            let ns = hosts.ns(name);
-            let (outer, inner) = hosts.veth(name);
-            sh(&["ip", "netns", "add", &ns])?;
-            sh(&[
-                "ip", "link", "add", &outer, "type", "veth", "peer", "name", &inner,
-            ])?;
-            sh(&["ip", "link", "set", &inner, "netns", &ns])?;
-            sh(&["ip", "link", "set", &outer, "master", &br, "up"])?;
-            let addr = format!("10.77.{subnet}.{}/24", i + 2);
-            sh(&["ip", "-n", &ns, "addr", "add", &addr, "dev", &inner])?;
-            sh(&["ip", "-n", &ns, "link", "set", &inner, "up"])?;
-            sh(&["ip", "-n", &ns, "link", "set", "lo", "up"])?;
+            hosts.add_ns(name)?;
+            hosts.attach(name, name, &br, &format!("10.77.{subnet}.{}", i + 2))?;
         }
         Ok(hosts)
     }
 
-    /// The bridge interface.
+    /// Two subnets, each on its own bridge with no address on this host,
+    /// joined only by `router`, a host with one link on each (`.1` on
+    /// both); the hosts of `a` and `b` get `.2`, `.3`, ... of their subnet
+    /// and no route to the other one. IP forwarding stays off on the
+    /// router, so only a Zenoh router session running there joins them.
+    pub fn routed(a: &[&str], b: &[&str], router: &str) -> Result<Self, String> {
+        let pid = std::process::id();
+        let tag = format!("fm{}", pid % 10_000);
+        let subnet = (pid % 100 * 2 + 20) as u8;
+        let (bra, brb) = (format!("{tag}bra"), format!("{tag}brb"));
+        let mut names: Vec<String> = vec![router.to_string()];
+        names.extend(a.iter().chain(b).map(|n| n.to_string()));
+        let mut hosts = Hosts {
+            tag: tag.clone(),
+            subnet,
+            names,
+            bridges: vec![bra.clone(), brb.clone()],
+            outers: Vec::new(),
+            addrs: Default::default(),
+        };
+        for br in [&bra, &brb] {
+            sh(&["ip", "link", "add", br, "type", "bridge"])?;
+            sh(&["ip", "link", "set", br, "up"])?;
+        }
+        let sb = subnet + 1;
+        hosts.add_ns(router)?;
+        hosts.attach(
+            router,
+            &format!("{router}a"),
+            &bra,
+            &format!("10.77.{subnet}.1"),
+        )?;
+        hosts.attach(
+            router,
+            &format!("{router}b"),
+            &brb,
+            &format!("10.77.{sb}.1"),
+        )?;
+        let ns = hosts.ns(router);
+        sh(&[
+            "ip",
+            "netns",
+            "exec",
+            &ns,
+            "sysctl",
+            "-qw",
+            "net.ipv4.ip_forward=0",
+        ])?;
+        for (side, net) in [(a, subnet), (b, sb)] {
+            let br = if net == subnet { &bra } else { &brb };
+            for (i, name) in side.iter().enumerate() {
+                hosts.add_ns(name)?;
+                hosts.attach(name, name, br, &format!("10.77.{net}.{}", i + 2))?;
+            }
+        }
+        // The first address given to the router is its subnet-a one.
+        hosts
+            .addrs
+            .insert(router.to_string(), format!("10.77.{subnet}.1"));
+        Ok(hosts)
+    }
+
+    fn add_ns(&self, name: &str) -> Result<(), String> {
+        let ns = self.ns(name);
+        sh(&["ip", "netns", "add", &ns])?;
+        sh(&["ip", "-n", &ns, "link", "set", "lo", "up"])
+    }
+
+    /// A veth pair `link` from host `name` to bridge `br`, the host side
+    /// with address `ip`/24.
+    fn attach(&mut self, name: &str, link: &str, br: &str, ip: &str) -> Result<(), String> {
+        let ns = self.ns(name);
+        let (outer, inner) = self.veth(link);
+        sh(&[
+            "ip", "link", "add", &outer, "type", "veth", "peer", "name", &inner,
+        ])?;
+        self.outers.push(outer.clone());
+        sh(&["ip", "link", "set", &inner, "netns", &ns])?;
+        sh(&["ip", "link", "set", &outer, "master", br, "up"])?;
+        let addr = format!("{ip}/24");
+        sh(&["ip", "-n", &ns, "addr", "add", &addr, "dev", &inner])?;
+        sh(&["ip", "-n", &ns, "link", "set", &inner, "up"])?;
+        self.addrs
+            .entry(name.to_string())
+            .or_insert_with(|| ip.to_string());
+        Ok(())
+    }
+
+    /// Host `name`'s address (a router's on subnet a).
+    pub fn ip(&self, name: &str) -> String {
+        self.addrs.get(name).cloned().unwrap_or_default()
+    }
+
+    /// The router's address on subnet b of [`Hosts::routed`].
+    pub fn router_ip_b(&self) -> String {
+        format!("10.77.{}.1", self.subnet + 1)
+    }
+
+    /// Limits what host `name` sends on `link` (its name for a plain host;
+    /// `<router>a`/`<router>b` for the router's links) to `rate` (tc
+    /// syntax, e.g. `1mbit`) with a token bucket (`tbf`): a slow radio.
+    pub fn rate_limit(&self, name: &str, link: &str, rate: &str) -> Result<(), String> {
+        let ns = self.ns(name);
+        let (_, inner) = self.veth(link);
+        sh(&[
+            "ip", "netns", "exec", &ns, "tc", "qdisc", "add", "dev", &inner, "root", "tbf", "rate",
+            rate, "burst", "32kbit", "latency", "400ms",
+        ])
+    }
+
+    /// `tc -s qdisc` of host `name`'s `link` (bytes sent, drops, overlimits).
+    pub fn qdisc_stats(&self, name: &str, link: &str) -> String {
+        let (_, inner) = self.veth(link);
+        Command::new("ip")
+            .args([
+                "netns",
+                "exec",
+                &self.ns(name),
+                "tc",
+                "-s",
+                "qdisc",
+                "show",
+                "dev",
+            ])
+            .arg(&inner)
+            .output()
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+            .unwrap_or_default()
+    }
+
+    /// The bridge interface ([`Hosts::new`]).
     pub fn bridge(&self) -> String {
         format!("{}br", self.tag)
     }
@@ -163,11 +292,15 @@ impl Hosts {
 
 impl Drop for Hosts {
     fn drop(&mut self) {
+        for outer in &self.outers {
+            let _ = sh(&["ip", "link", "del", outer]);
+        }
         for name in &self.names {
-            let _ = sh(&["ip", "link", "del", &self.veth(name).0]);
             let _ = sh(&["ip", "netns", "del", &self.ns(name)]);
         }
-        let _ = sh(&["ip", "link", "del", &self.bridge()]);
+        for br in &self.bridges {
+            let _ = sh(&["ip", "link", "del", br]);
+        }
     }
 }
 

@@ -15,7 +15,9 @@
 
 pub mod buffer;
 pub mod driver;
+pub mod link;
 pub mod near;
+pub mod shard;
 
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -44,6 +46,8 @@ use crate::step::{Controller, RobotKind, StepInput, StepOutput};
 use buffer::PoseBuffer;
 use driver::{RobotDriver, ZenohDriver};
 use flockmesh_coordinator::service::{Coord, CoordOut};
+use link::{DelayLine, LossStage};
+use shard::Shards;
 
 /// What a finished run did.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
@@ -58,6 +62,12 @@ pub struct RunReport {
     pub lockstep_timeouts: u64,
     /// Failsafe mode changes.
     pub mode_changes: u64,
+    /// Poses and assignments dropped by the receive-loss stage.
+    pub injected_drops: u64,
+    /// Other agents' pose samples received (the fan-in).
+    pub poses_received: u64,
+    /// Sharded layout: times the agent moved to another cell.
+    pub cell_moves: u64,
 }
 
 /// Where a received sample came from.
@@ -172,8 +182,14 @@ struct Agent<D: RobotDriver> {
     table: NeighbourTable,
     buffer: PoseBuffer,
     rejects: RejectCounter,
+    /// `receive_loss`: drops received poses and assignments on purpose.
+    loss: LossStage,
+    /// `receive_delay_ms`: what other robots say, held before it is seen.
+    delay: DelayLine<Input>,
     driver: D,
     pose_pub: zenoh::pubsub::Publisher<'static>,
+    /// The sharded pose layout (`pose_cell_m`); `None`: flat, `pose_pub`.
+    shards: Option<Shards>,
     telemetry_pub: zenoh::pubsub::Publisher<'static>,
     own: Option<RobotState>,
     goal: Option<flockmesh_schemas::Goal>,
@@ -259,13 +275,40 @@ impl<D: RobotDriver> Agent<D> {
         }
     }
 
+    /// One input, then (lockstep) the pending tick if a pose or an
+    /// assignment may have completed it.
+    async fn handle_input(&mut self, input: Input) -> anyhow::Result<()> {
+        let is_pose = matches!(
+            input,
+            Input::Sample {
+                source: Source::Pose | Source::Assignment,
+                ..
+            }
+        );
+        self.handle(input).await?;
+        if is_pose && self.pending.is_some() {
+            self.try_finish_tick(false).await?;
+        }
+        Ok(())
+    }
+
+    /// What crosses the radio from another robot: poses, assignments and
+    /// their liveliness (what the receive delay holds back).
+    fn crosses_the_radio(&self, input: &Input) -> bool {
+        match input {
+            Input::Sample { source, .. } => matches!(source, Source::Pose | Source::Assignment),
+            Input::AliveGone(id) | Input::Candidate(id, _) => id != self.config.id.as_str(),
+            Input::Query(..) => false,
+        }
+    }
+
     async fn sample(&mut self, source: Source, key: &str, bytes: &[u8]) -> anyhow::Result<()> {
         let now = self.now();
         match source {
             Source::Pose => {
                 let id = match parse_key(key) {
                     Ok(p) => match p.topic {
-                        Topic::Pose { id } => id,
+                        Topic::Pose { id } | Topic::CellPose { id, .. } => id,
                         _ => return Ok(()),
                     },
                     Err(e) => {
@@ -274,6 +317,10 @@ impl<D: RobotDriver> Agent<D> {
                     }
                 };
                 if id == self.config.id {
+                    return Ok(());
+                }
+                self.report.poses_received += 1;
+                if self.loss.drop_next() {
                     return Ok(());
                 }
                 let Some(pose) = self.decode::<Pose>(key, bytes) else {
@@ -321,6 +368,9 @@ impl<D: RobotDriver> Agent<D> {
             Source::Assignment => {
                 if self.coord.is_none() {
                     return Ok(()); // UAVs follow no assignment
+                }
+                if self.loss.drop_next() {
+                    return Ok(());
                 }
                 if let Some(a) = self.decode::<Assignment>(key, bytes) {
                     if let Some(c) = self.coord.as_mut() {
@@ -522,10 +572,14 @@ impl<D: RobotDriver> Agent<D> {
             p: state.p,
             yaw_rad: state.yaw_rad,
         };
-        self.pose_pub
-            .put(encode(&pose)?)
-            .await
-            .map_err(zerr("publishing the pose"))?;
+        match &mut self.shards {
+            Some(shards) => shards.publish(pose.q, encode(&pose)?).await?,
+            None => self
+                .pose_pub
+                .put(encode(&pose)?)
+                .await
+                .map_err(zerr("publishing the pose"))?,
+        }
         self.last_pose = Some(pose);
         Ok(())
     }
@@ -988,6 +1042,20 @@ async fn run_inner(
         None => None,
     };
 
+    // Sharded UAVs subscribe to the cells around them as they move
+    // (`shard`); everyone else to every pose.
+    let sharded_uav = config.pose_cell_m.is_some() && config.kind == RobotKind::Uav;
+    let shards = config.pose_cell_m.map(|size| {
+        Shards::new(
+            session.clone(),
+            keys.clone(),
+            id.clone(),
+            size,
+            congestion,
+            sharded_uav,
+            tx.clone(),
+        )
+    });
     let mut subscribers = Vec::new();
     for (source, key) in [
         (Source::State, driver.state_key().to_owned()),
@@ -998,6 +1066,9 @@ async fn run_inner(
         (Source::Assignment, keys.assignment()),
         (Source::Clock, keys.sim_clock()),
     ] {
+        if source == Source::Pose && sharded_uav {
+            continue;
+        }
         let tx = tx.clone();
         let sub = session
             .declare_subscriber(key.clone())
@@ -1058,12 +1129,23 @@ async fn run_inner(
                 ..NeighbourConfig::default()
             },
         )?,
-        buffer: PoseBuffer::new(buffer::DEFAULT_DEPTH),
+        // A delay of k ticks reads poses k ticks old: keep them.
+        buffer: PoseBuffer::new(
+            buffer::DEFAULT_DEPTH + usize::try_from(config.neighbour_delay_ticks).unwrap_or(0),
+        ),
         rejects: RejectCounter::new(),
+        loss: LossStage::new(config.receive_loss, config.receive_loss_seed, id.as_str()),
+        delay: DelayLine::new(
+            config.receive_delay,
+            config.receive_jitter,
+            config.receive_loss_seed,
+            id.as_str(),
+        ),
         keys: keys.clone(),
         epoch,
         driver,
         pose_pub,
+        shards,
         telemetry_pub,
         own: None,
         goal: None,
@@ -1137,22 +1219,30 @@ async fn run_inner(
     let realtime = agent.config.timing == Timing::Realtime;
     tokio::pin!(shutdown);
     let result: anyhow::Result<()> = loop {
+        let delayed_due = agent.delay.next_due();
         let deadline = agent.pending.as_ref().map(|p| p.deadline);
         tokio::select! {
             _ = &mut shutdown => break Ok(()),
             input = rx.recv() => {
                 let Some(input) = input else { break Ok(()) };
-                let is_pose = matches!(
-                    input,
-                    Input::Sample { source: Source::Pose | Source::Assignment, .. }
-                );
-                if let Err(e) = agent.handle(input).await {
+                if agent.delay.active() && agent.crosses_the_radio(&input) {
+                    agent.delay.push(Instant::now(), input);
+                    continue;
+                }
+                if let Err(e) = agent.handle_input(input).await {
                     break Err(e);
                 }
-                if is_pose && agent.pending.is_some() {
-                    if let Err(e) = agent.try_finish_tick(false).await {
-                        break Err(e);
+            }
+            _ = sleep_until(delayed_due), if delayed_due.is_some() => {
+                let mut failed = None;
+                while let Some(input) = agent.delay.pop_due(Instant::now()) {
+                    if let Err(e) = agent.handle_input(input).await {
+                        failed = Some(e);
+                        break;
                     }
+                }
+                if let Some(e) = failed {
+                    break Err(e);
                 }
             }
             _ = interval.tick(), if realtime => {
@@ -1178,10 +1268,27 @@ async fn run_inner(
         warn!(%e, "final stop command not sent");
     }
     agent.report.dropped_samples = agent.rejects.total();
+    agent.report.injected_drops = agent.loss.dropped();
+    agent.report.cell_moves = agent.shards.as_ref().map_or(0, |s| s.moves);
+    info!(
+        steps = agent.report.steps,
+        poses_received = agent.report.poses_received,
+        per_step = agent.report.poses_received as f64 / agent.report.steps.max(1) as f64,
+        cell_moves = agent.report.cell_moves,
+        "pose fan-in"
+    );
+    if agent.report.injected_drops > 0 {
+        info!(
+            dropped = agent.report.injected_drops,
+            share = agent.config.receive_loss,
+            "receive-loss stage"
+        );
+    }
     let report = agent.report.clone();
     let Agent {
         driver,
         pose_pub,
+        shards,
         telemetry_pub,
         assignment_pub,
         ..
@@ -1202,6 +1309,9 @@ async fn run_inner(
         let _ = q.undeclare().await;
     }
     let _ = pose_pub.undeclare().await;
+    if let Some(s) = shards {
+        s.close().await;
+    }
     let _ = telemetry_pub.undeclare().await;
     let _ = driver.close().await;
     session

@@ -59,6 +59,14 @@ struct AgentFile {
     driver: &'static str,
     timing: &'static str,
     neighbour_delay_ticks: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pose_cell_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    receive_delay_ms: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    receive_loss: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    receive_loss_seed: Option<u64>,
     lockstep_timeout_s: f64,
     staleness_s: f64,
     hold_after_s: f64,
@@ -151,6 +159,7 @@ pub fn render(
     fleet: &str,
     timing: Timing,
     timeouts: &AgentTimeouts,
+    pose_cell_m: Option<f64>,
 ) -> Result<String, toml::ser::Error> {
     let formation = &scenario.formation().formation;
     let formation = match template_points(formation) {
@@ -177,7 +186,21 @@ pub fn render(
             Timing::Lockstep => "lockstep",
             Timing::Realtime => "realtime",
         },
-        neighbour_delay_ticks: scenario.neighbour_delay_ticks(),
+        // The scenario's neighbour delay: in ticks for lockstep agents, as
+        // their receive delay (the same time) for realtime ones.
+        neighbour_delay_ticks: match timing {
+            Timing::Lockstep => scenario.neighbour_delay_ticks(),
+            Timing::Realtime => 0,
+        },
+        pose_cell_m,
+        receive_delay_ms: match timing {
+            Timing::Realtime if scenario.neighbour_delay_ticks() > 0 => {
+                Some(scenario.neighbour_delay_ticks() as f64 * scenario.dt_s() * 1000.0)
+            }
+            _ => None,
+        },
+        receive_loss: (scenario.neighbour_loss() > 0.0).then(|| scenario.neighbour_loss()),
+        receive_loss_seed: (scenario.neighbour_loss() > 0.0).then(|| scenario.seed()),
         lockstep_timeout_s: timeouts.lockstep_timeout_s,
         staleness_s: timeouts.staleness_s,
         hold_after_s: timeouts.hold_after_s,
@@ -225,12 +248,13 @@ pub fn write_all(
     fleet: &str,
     timing: Timing,
     timeouts: &AgentTimeouts,
+    pose_cell_m: Option<f64>,
 ) -> anyhow::Result<Vec<(String, PathBuf)>> {
     use anyhow::Context as _;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut out = Vec::new();
     for agent in scenario.agents() {
-        let text = render(scenario, agent, fleet, timing, timeouts)
+        let text = render(scenario, agent, fleet, timing, timeouts, pose_cell_m)
             .with_context(|| format!("agent {}: cannot write its config", agent.id))?;
         let path = dir.join(format!("{}.toml", agent.id));
         std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;

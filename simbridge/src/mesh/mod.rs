@@ -102,6 +102,9 @@ pub struct MeshOptions {
     pub grace: Duration,
     /// Zenoh link lease (ms) of the simbridge and the agents it spawns.
     pub lease_ms: u64,
+    /// Sharded pose keys with this cell size (m) in every agent file
+    /// (`pose_cell_m`, realtime only); `None`: the flat layout.
+    pub pose_cell_m: Option<f64>,
 }
 
 /// The field configuration's lease: a paused or cut-off agent loses its
@@ -122,6 +125,7 @@ impl MeshOptions {
             tick_timeout: Duration::from_secs(5),
             grace: Duration::from_secs(2),
             lease_ms: DEFAULT_LEASE_MS,
+            pose_cell_m: None,
         }
     }
 }
@@ -174,19 +178,17 @@ fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> anyhow::Error + '_ {
 
 /// Runs `scenario` on the mesh and writes its run folder.
 pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
-    if scenario.neighbour_delay_ticks() > 1 {
-        bail!(
-            "scenario.neighbour_delay_ticks = {}: mesh runs support 0 or 1 (the agents' lockstep \
-             delay); longer delays are a pure-runner study (--mode pure)",
-            scenario.neighbour_delay_ticks()
-        );
-    }
-    if scenario.neighbour_loss() > 0.0 {
-        bail!(
-            "scenario.neighbour_loss = {}: modelled by the pure runner only (--mode pure); over \
-             the mesh, loss is the network's",
+    match options.mode {
+        MeshMode::Lockstep if scenario.neighbour_loss() > 0.0 => bail!(
+            "scenario.neighbour_loss = {}: a lost pose would stall a lockstep tick until its \
+             timeout; run it in realtime (each agent's receive-loss stage) or --mode pure",
             scenario.neighbour_loss()
-        );
+        ),
+        MeshMode::Lockstep if options.pose_cell_m.is_some() => bail!(
+            "--pose-cell-m: sharded pose keys are realtime only (a lockstep tick waits for \
+             every roster pose, which a sharded agent does not subscribe to)"
+        ),
+        _ => {}
     }
     let scenario = match options.run.duration_s {
         Some(d) => scenario.clone().with_duration(d)?,
@@ -292,7 +294,20 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         ..AgentTimeouts::default()
     };
     timeouts.stop_after_s = timeouts.stop_after_s.max(timeouts.hold_after_s);
-    let files = agent_file::write_all(&out.join("agents"), scenario, FLEET, timing, &timeouts)?;
+    let files = agent_file::write_all(
+        &out.join("agents"),
+        scenario,
+        FLEET,
+        timing,
+        &timeouts,
+        options.pose_cell_m,
+    )?;
+    // Every file through the agent's own loader: a value the agents would
+    // refuse stops the run here, before anything starts.
+    for (agent, file) in &files {
+        flockmesh_agent::config::AgentConfig::load(file, &Default::default())
+            .with_context(|| format!("agent {agent}: {}", file.display()))?;
+    }
     let mut children = Children::new(options.grace, pid_log);
     if let Agents::Spawn { binary } = &options.agents {
         for (agent, file) in &files {

@@ -122,11 +122,11 @@ pub struct RawHeader {
     #[serde(default)]
     pub seed: u64,
     /// Age of the neighbour states each agent sees, in ticks (0 to 500;
-    /// mesh runs: 0 or 1).
+    /// realtime mesh runs: the agents' receive delay).
     pub neighbour_delay_ticks: Option<i64>,
     /// Probability that one agent's state update is lost for a tick (all
     /// receivers then keep its last delivered state); 0 (default) to < 1.
-    /// Pure runs only.
+    /// Realtime mesh runs: each agent's receive loss; refused in lockstep.
     pub neighbour_loss: Option<f64>,
 }
 
