@@ -9,6 +9,7 @@
 //! - [`report`]: plots of a run folder.
 //! - [`network_effects`]: delay and loss sweeps (docs/network-effects.md).
 
+pub mod bench;
 pub mod grid;
 pub mod mesh;
 pub mod metrics;

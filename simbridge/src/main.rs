@@ -52,6 +52,22 @@ enum Command {
         #[arg(required = true)]
         scenarios: Vec<PathBuf>,
     },
+    /// Measure the mesh against its references (raw Zenoh, the flat pose
+    /// layout, real time) and print a Markdown table; docs/benchmarks.md.
+    Bench {
+        /// Smaller fleets and fewer samples (a smoke run, about a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Also write the figures as JSON here.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+        /// Folder for the mesh runs' run folders [default: runs/bench].
+        #[arg(long, value_name = "DIR")]
+        work_dir: Option<PathBuf>,
+        /// The agent binary (default: next to this one).
+        #[arg(long)]
+        agent_bin: Option<PathBuf>,
+    },
     /// Sweep communication delay and loss over a scenario (pure runner) and
     /// print a Markdown table of the outcome (docs/network-effects.md).
     Study {
@@ -176,6 +192,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Run(args) => run(&args),
         Command::Validate { scenarios } => Ok(validate(&scenarios)),
+        Command::Bench {
+            quick,
+            json,
+            work_dir,
+            agent_bin,
+        } => bench(quick, json, work_dir, agent_bin),
         Command::Study {
             scenario,
             delays_ms,
@@ -254,6 +276,32 @@ fn study(
         }
     };
     print!("{}", ne::table(&cells));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(
+    quick: bool,
+    json: Option<PathBuf>,
+    work_dir: Option<PathBuf>,
+    agent_bin: Option<PathBuf>,
+) -> anyhow::Result<ExitCode> {
+    use flockmesh_simbridge::bench;
+    let options = bench::BenchOptions {
+        quick,
+        agent_bin: match agent_bin {
+            Some(p) => p,
+            None => default_agent_binary()?,
+        },
+        work_dir: work_dir.unwrap_or_else(|| PathBuf::from("runs").join("bench")),
+    };
+    let report = bench::run(&options)?;
+    print!("{}", bench::table(&report));
+    if let Some(path) = json {
+        let text = serde_json::to_string_pretty(&report)?;
+        std::fs::write(&path, text + "\n")
+            .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!("bench: figures written to {}", path.display());
+    }
     Ok(ExitCode::SUCCESS)
 }
 

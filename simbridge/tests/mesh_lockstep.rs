@@ -60,6 +60,19 @@ fn trajectory(dir: &Path) -> String {
     std::fs::read_to_string(dir.join("trajectory.csv")).expect("trajectory.csv")
 }
 
+/// Panics with the first differing row when the mesh run's trajectory is
+/// not the pure run's.
+fn assert_same_as_pure(mesh: &str, pure: &str, what: &str) {
+    if mesh != pure {
+        let first = mesh
+            .lines()
+            .zip(pure.lines())
+            .find(|(x, y)| x != y)
+            .map(|(x, y)| format!("mesh: {x}\npure: {y}"));
+        panic!("{what} differs from pure at the first differing row:\n{first:?}");
+    }
+}
+
 #[test]
 fn lockstep_is_reproducible_and_equals_pure() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -75,14 +88,7 @@ fn lockstep_is_reproducible_and_equals_pure() {
     // 50 ticks x 4 agents + the header.
     assert_eq!(ta.lines().count(), 201);
     assert_eq!(ta, tb, "two lockstep runs differ");
-    if ta != tp {
-        let first = ta
-            .lines()
-            .zip(tp.lines())
-            .find(|(x, y)| x != y)
-            .map(|(x, y)| format!("mesh: {x}\npure: {y}"));
-        panic!("lockstep differs from pure at the first differing row:\n{first:?}");
-    }
+    assert_same_as_pure(&ta, &tp, "lockstep");
     // The launcher wrote one agent config per robot.
     for id in ["uav1", "uav2", "uav3", "ugv1"] {
         assert!(
@@ -126,14 +132,7 @@ fn a_longer_delay_over_the_mesh_equals_pure() {
     assert!(agents.contains("neighbour_delay_ticks = 12"), "{agents}");
     let (tm, tp) = (trajectory(&mesh), trajectory(&pure));
     assert_eq!(tm.lines().count(), 201);
-    if tm != tp {
-        let first = tm
-            .lines()
-            .zip(tp.lines())
-            .find(|(x, y)| x != y)
-            .map(|(x, y)| format!("mesh: {x}\npure: {y}"));
-        panic!("delayed lockstep differs from pure:\n{first:?}");
-    }
+    assert_same_as_pure(&tm, &tp, "delayed lockstep");
     assert_ne!(tp, trajectory(&plain), "12 ticks of delay changed nothing");
 }
 

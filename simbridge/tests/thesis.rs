@@ -48,6 +48,7 @@ const FILES: &[&str] = &[
     "demo-quick.toml",
     "coord-3ugv-12uav.toml",
     "coord-3ugv-12uav-faults.toml",
+    "scale-200uav-10ugv.toml",
 ];
 
 /// A thesis outcome (one `[expect]` check of one scenario) that is not
@@ -200,6 +201,7 @@ scenario_tests! {
     demo_quick_smoke => "demo-quick.toml",
     coord_three_ugvs_shadow_three_groups => "coord-3ugv-12uav.toml",
     coord_faults_file_runs_pure => "coord-3ugv-12uav-faults.toml",
+    scale_fifty_groups_and_ten_ugvs => "scale-200uav-10ugv.toml",
 }
 
 #[test]

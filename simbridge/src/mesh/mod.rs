@@ -293,6 +293,14 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         lockstep_timeout_s: options.tick_timeout.as_secs_f64(),
         ..AgentTimeouts::default()
     };
+    if options.mode == MeshMode::Lockstep {
+        // The failsafe runs on the wall clock, but a lockstep tick of a
+        // large fleet can take longer than the field's 0.5 s hold bound:
+        // the own state is "old" only because the simulation is slow. In
+        // lockstep, hold only once a tick is late past its timeout.
+        timeouts.hold_after_s = timeouts.hold_after_s.max(timeouts.lockstep_timeout_s + 1.0);
+        timeouts.stop_after_s = timeouts.stop_after_s.max(2.0 * timeouts.hold_after_s);
+    }
     timeouts.stop_after_s = timeouts.stop_after_s.max(timeouts.hold_after_s);
     let files = agent_file::write_all(
         &out.join("agents"),

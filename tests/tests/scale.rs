@@ -1,0 +1,58 @@
+//! The scale scenario over the real mesh: `scenarios/scale-200uav-10ugv.toml`
+//! (200 UAVs in 50 groups, 10 UGVs electing a coordinator) run in lockstep
+//! with one agent process per robot, 210 in all, for its first 20 ticks.
+//! Asserted: the run is the pure runner's, byte for byte (so every metric
+//! the pure run checks over the full 60 s, in simbridge/tests/thesis.rs,
+//! holds for the mesh too), and nobody comes within the scenario's
+//! minimum distance. Not asserted: how long it takes (docs/benchmarks.md).
+
+use std::time::Duration;
+
+use flockmesh_tests::{command, launch, run, workspace_root};
+
+#[test]
+fn two_hundred_and_ten_agents_in_lockstep_equal_the_pure_run() {
+    let scenario = workspace_root().join("scenarios/scale-200uav-10ugv.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, pure) = (dir.path().join("mesh"), dir.path().join("pure"));
+    let mut sim = launch(
+        &scenario,
+        "lockstep",
+        &mesh,
+        &["--duration", "0.4", "--ready-timeout", "240"],
+    )
+    .unwrap();
+    let status = sim.wait(Duration::from_secs(600)).unwrap();
+    assert!(status.success(), "{status}\n{}", sim.logs());
+    let mut cmd = command("flockmesh-simbridge").unwrap();
+    cmd.arg("run")
+        .arg(&scenario)
+        .args(["--mode", "pure", "--no-plots", "--duration", "0.4", "--out"])
+        .arg(&pure);
+    let out = run(cmd, Duration::from_secs(120)).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    let (tm, tp) = (read(&mesh, "trajectory.csv"), read(&pure, "trajectory.csv"));
+    // 20 ticks x 210 agents + the header.
+    assert_eq!(tm.lines().count(), 20 * 210 + 1);
+    if tm != tp {
+        let first = tm.lines().zip(tp.lines()).find(|(a, b)| a != b);
+        panic!("the 210-agent lockstep run differs from pure: {first:?}");
+    }
+    assert_eq!(read(&mesh, "clusters.csv"), read(&pure, "clusters.csv"));
+    let metrics: serde_json::Value = serde_json::from_str(&read(&mesh, "metrics.json")).unwrap();
+    let min = metrics["inter_agent"]["min_distance_m"].as_f64().unwrap();
+    assert!(min >= 0.15, "two agents came within {min} m");
+    let timing: serde_json::Value = serde_json::from_str(&read(&mesh, "timing.json")).unwrap();
+    assert_eq!(timing["agents"], 210, "{timing}");
+    eprintln!(
+        "scale: 210 agents in lockstep, {} ticks at {:.1} ticks/s, min distance {min:.3} m",
+        timing["ticks"],
+        timing["ticks_per_s"].as_f64().unwrap_or(0.0)
+    );
+}
