@@ -227,7 +227,16 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         no_multicast_scouting: true,
         lease_ms: Some(options.lease_ms),
     };
-    let session = zargs.open().await?;
+    let mut config = zargs.to_config()?;
+    // Every agent connects at once; Zenoh's default of 100 pending
+    // incoming links would close the rest (the agent sees "early eof").
+    let pending = (scenario.agents().len() + 16).max(100);
+    config
+        .insert_json5("transport/unicast/accept_pending", &pending.to_string())
+        .map_err(|e| anyhow!("transport/unicast/accept_pending = {pending}: {e}"))?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
     eprintln!("simbridge: listening on {listen}");
     let fleet = FleetName::new(FLEET).map_err(|e| anyhow!("{e}"))?;
     let keys = Keys::new(&fleet);
