@@ -574,3 +574,38 @@ impl Recorder {
         self.samples.lock().map(|v| v.clone()).unwrap_or_default()
     }
 }
+
+/// The `key=value` field of the last line of agent `id`'s log (in the run
+/// folder `run`) that contains `marker`, as a number; panics with the log
+/// when it is missing.
+pub fn agent_log_field(run: &Path, id: &str, marker: &str, key: &str) -> f64 {
+    let log = std::fs::read_to_string(run.join("logs").join(format!("{id}.log")))
+        .unwrap_or_else(|e| panic!("{id}.log: {e}"));
+    let line = log
+        .lines()
+        .rev()
+        .find(|l| l.contains(marker))
+        .unwrap_or_else(|| panic!("{id}: no {marker:?} line in\n{log}"));
+    // The value, once the terminal colours are taken out.
+    let mut plain = String::new();
+    let mut chars = line.chars();
+    while let Some(c) = chars.next() {
+        if c == '\u{1b}' {
+            for e in chars.by_ref() {
+                if e == 'm' {
+                    break;
+                }
+            }
+        } else {
+            plain.push(c);
+        }
+    }
+    let prefix = format!("{key}=");
+    let field = plain
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix(prefix.as_str()))
+        .unwrap_or_else(|| panic!("{id}: no {key} in {plain}"));
+    field
+        .parse()
+        .unwrap_or_else(|e| panic!("{id}: {key} {field:?}: {e}"))
+}

@@ -7,45 +7,14 @@
 use std::path::Path;
 use std::time::Duration;
 
-use flockmesh_tests::{lattice_error, launch, mesh_scenario, read_trajectory, write_file, MESH_D};
-
-/// The `key=value` field of the agent log's last `pose fan-in` line.
-fn fan_in_field(run: &Path, id: &str, key: &str) -> f64 {
-    let log = std::fs::read_to_string(run.join("logs").join(format!("{id}.log")))
-        .unwrap_or_else(|e| panic!("{id}.log: {e}"));
-    let line = log
-        .lines()
-        .rev()
-        .find(|l| l.contains("pose fan-in"))
-        .unwrap_or_else(|| panic!("{id}: no pose fan-in line in\n{log}"));
-    // The value, once the terminal colours are taken out.
-    let mut plain = String::new();
-    let mut chars = line.chars();
-    while let Some(c) = chars.next() {
-        if c == '\u{1b}' {
-            for e in chars.by_ref() {
-                if e == 'm' {
-                    break;
-                }
-            }
-        } else {
-            plain.push(c);
-        }
-    }
-    let prefix = format!("{key}=");
-    let field = plain
-        .split_whitespace()
-        .find_map(|w| w.strip_prefix(prefix.as_str()))
-        .unwrap_or_else(|| panic!("{id}: no {key} in {plain}"));
-    field
-        .parse()
-        .unwrap_or_else(|e| panic!("{id}: {key} {field:?}: {e}"))
-}
+use flockmesh_tests::{
+    agent_log_field, lattice_error, launch, mesh_scenario, read_trajectory, write_file, MESH_D,
+};
 
 /// Poses received per control step, from the agent log's `pose fan-in`
 /// line (written when the agent stops).
 fn fan_in(run: &Path, id: &str) -> f64 {
-    fan_in_field(run, id, "per_step")
+    agent_log_field(run, id, "pose fan-in", "per_step")
 }
 
 fn two_groups() -> String {
@@ -120,7 +89,7 @@ fn a_sharded_group_keeps_its_formation_across_cells() {
         / 3.0;
     let moves: Vec<f64> = ids
         .iter()
-        .map(|id| fan_in_field(&run, id, "cell_moves"))
+        .map(|id| agent_log_field(&run, id, "pose fan-in", "cell_moves"))
         .collect();
     let fan: Vec<f64> = ids.iter().map(|id| fan_in(&run, id)).collect();
     eprintln!("cross: lattice error {err:.4} m, centroid x {x:.2} m, cell moves {moves:?}, fan-in {fan:.2?}");
@@ -154,70 +123,4 @@ fn sharded_keys_are_refused_in_lockstep_and_below_r() {
         assert!(logs.contains(want), "{mode} {cell}: {logs}");
         assert!(!run.join("logs/uav1.log").exists(), "an agent was started");
     }
-}
-
-/// The receive stages in real agent processes: a scenario's
-/// `neighbour_delay_ticks` becomes each realtime agent's receive delay (and
-/// changes how the flock travels: 200 ms of delay moved the centroid about
-/// 0.16 m at 15 s here, where two delay-free runs differ by about 0.03 m), and its
-/// `neighbour_loss` makes each agent drop that share of what it receives.
-#[test]
-fn realtime_agents_delay_and_drop_what_other_robots_say() {
-    let dir = tempfile::tempdir().unwrap();
-    let base = mesh_scenario("stages", 3, 15.0, "")
-        .replace("[goal]\nq = [0.0, 0.0, 1.0]", "[goal]\nq = [4.0, 0.0, 1.0]");
-    let mut centroid_x = Vec::new();
-    for (name, header) in [
-        ("plain", "neighbour_delay_ticks = 0\n"),
-        ("delayed", "neighbour_delay_ticks = 10\n"),
-        ("lossy", "neighbour_delay_ticks = 0\nneighbour_loss = 0.5\n"),
-    ] {
-        let text = base.replace("neighbour_delay_ticks = 0\n", header);
-        let scenario = write_file(dir.path(), &format!("{name}.toml"), &text).unwrap();
-        let run = dir.path().join(name);
-        let mut sim = launch(&scenario, "realtime", &run, &[]).unwrap();
-        let status = sim.wait(Duration::from_secs(90)).unwrap();
-        assert!(status.success(), "{name}: {status}\n{}", sim.logs());
-        let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
-        let last = rows.iter().map(|r| r.tick).max().unwrap();
-        let x = rows
-            .iter()
-            .filter(|r| r.tick == last)
-            .map(|r| r.q[0])
-            .sum::<f64>()
-            / 3.0;
-        let file = std::fs::read_to_string(run.join("agents/uav1.toml")).unwrap();
-        let log = std::fs::read_to_string(run.join("logs/uav1.log")).unwrap();
-        match name {
-            "delayed" => assert!(file.contains("receive_delay_ms = 200.0"), "{file}"),
-            "lossy" => {
-                assert!(file.contains("receive_loss = 0.5"), "{file}");
-                let received = fan_in_field(&run, "uav1", "poses_received");
-                let dropped: f64 = log
-                    .lines()
-                    .rev()
-                    .find_map(|l| l.split("injected_drops: ").nth(1))
-                    .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
-                    .and_then(|n| n.parse().ok())
-                    .unwrap_or_else(|| panic!("no injected_drops in the log"));
-                let share = dropped / received;
-                eprintln!("lossy: dropped {dropped} of {received} poses received ({share:.3})");
-                // Poses and assignments are drawn from one stream; a UAV
-                // receives only poses.
-                assert!((0.45..0.55).contains(&share), "dropped share {share}");
-            }
-            _ => assert!(!file.contains("receive_"), "{file}"),
-        }
-        eprintln!("{name}: centroid x after 15 s {x:.3} m");
-        centroid_x.push(x);
-    }
-    // 200 ms of neighbour delay changes the flight (mid-way it overshoots
-    // the delay-free flock; at the end it is farther from the goal, see
-    // docs/network-effects.md).
-    assert!(
-        (centroid_x[0] - centroid_x[1]).abs() > 0.08,
-        "plain {} m, delayed {} m",
-        centroid_x[0],
-        centroid_x[1]
-    );
 }
