@@ -29,6 +29,7 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Context as _, Result};
 use flockmesh_agent::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
 use flockmesh_agent::step::RobotKind;
+use flockmesh_coordinator::net::{SessionMode, ZenohArgs};
 use flockmesh_schemas::{
     decode, encode, parse_key, AgentId, Cell, FleetName, Header, Keys, Pose, Stamp, Topic,
 };
@@ -213,39 +214,31 @@ fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
     move |e| anyhow!("{what}: {e}")
 }
 
-fn config(mode: &str, listen: Option<&str>, connect: Option<&str>) -> Result<zenoh::Config> {
-    let mut c = zenoh::Config::default();
-    let mut set = |k: &str, v: String| {
-        c.insert_json5(k, &v)
-            .map_err(|e| anyhow!("zenoh config {k} = {v}: {e}"))
-    };
-    set("mode", format!("\"{mode}\""))?;
-    set("scouting/multicast/enabled", "false".into())?;
-    set(
-        "listen/endpoints",
-        format!(
-            "[{}]",
-            listen.map(|l| format!("\"{l}\"")).unwrap_or_default()
-        ),
-    )?;
-    if let Some(ep) = connect {
-        set("connect/endpoints", format!("[\"{ep}\"]"))?;
+/// A session of `mode` with explicit endpoints and no scouting, through
+/// the same builder every Flockmesh binary uses.
+async fn open(
+    mode: SessionMode,
+    listen: Option<&str>,
+    connect: Option<&str>,
+) -> Result<zenoh::Session> {
+    ZenohArgs {
+        config: None,
+        mode: Some(mode),
+        connect: connect.map(str::to_owned).into_iter().collect(),
+        listen: listen.map(str::to_owned).into_iter().collect(),
+        no_multicast_scouting: true,
+        lease_ms: None,
     }
-    Ok(c)
+    .open()
+    .await
 }
 
 async fn latency(samples: usize) -> Result<Latency> {
     let port = crate::mesh::free_port()?;
     let ep = format!("tcp/127.0.0.1:{port}");
-    let router = zenoh::open(config("router", Some(&ep), None)?)
-        .await
-        .map_err(zerr("opening the router"))?;
-    let a = zenoh::open(config("client", None, Some(&ep))?)
-        .await
-        .map_err(zerr("opening client a"))?;
-    let b = zenoh::open(config("client", None, Some(&ep))?)
-        .await
-        .map_err(zerr("opening client b"))?;
+    let router = open(SessionMode::Router, Some(&ep), None).await?;
+    let a = open(SessionMode::Client, None, Some(&ep)).await?;
+    let b = open(SessionMode::Client, None, Some(&ep)).await?;
     let keys = Keys::new(&FleetName::new("bench").map_err(|e| anyhow!("{e}"))?);
     let base = Instant::now();
     let warm = 100;
@@ -416,9 +409,7 @@ async fn fan_in(sizes: &[usize], spacing: f64, cell_m: f64) -> Result<FanIn> {
         let mut means = Vec::new();
         let mut max_sharded = 0.0;
         for sharded in [false, true] {
-            let session = zenoh::open(config("peer", None, None)?)
-                .await
-                .map_err(zerr("opening the session"))?;
+            let session = open(SessionMode::Peer, None, None).await?;
             let keys = Keys::new(&FleetName::new("bench").map_err(|e| anyhow!("{e}"))?);
             let counters: Vec<Arc<AtomicU64>> =
                 (0..n).map(|_| Arc::new(AtomicU64::new(0))).collect();

@@ -348,6 +348,28 @@ pub fn launch(scenario: &Path, mode: &str, run_dir: &Path, extra: &[&str]) -> Re
     Process::spawn(cmd, &logs, "simbridge", Some(run_dir.display().to_string()))
 }
 
+/// A realtime run whose agents are started by the test (`--agents
+/// external`), its simbridge listening on `endpoint`; returns once the
+/// launcher has written `agents/<last_id>.toml`.
+pub fn launch_external(
+    scenario: &Path,
+    run_dir: &Path,
+    endpoint: &str,
+    last_id: &str,
+) -> Result<Process> {
+    let sim = launch(
+        scenario,
+        "realtime",
+        run_dir,
+        &["--agents", "external", "--listen", endpoint],
+    )?;
+    let file = run_dir.join("agents").join(format!("{last_id}.toml"));
+    if !netns::wait_for_file(&file, Duration::from_secs(20)) {
+        anyhow::bail!("no agent files after 20 s\n{}", sim.logs());
+    }
+    Ok(sim)
+}
+
 /// The router endpoint of a launched run, read from its agents' command
 /// lines (`--connect ENDPOINT`, as the launcher spawns them).
 pub fn router_endpoint(run_dir: &Path, timeout: Duration) -> Result<String> {

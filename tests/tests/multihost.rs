@@ -9,9 +9,10 @@
 use std::process::Command;
 use std::time::Duration;
 
-use flockmesh_tests::netns::{unavailable, wait_for_file, Hosts};
+use flockmesh_tests::netns::{unavailable, Hosts};
 use flockmesh_tests::{
-    bin, lattice_error, launch, mesh_scenario, read_trajectory, write_file, Process, MESH_D,
+    bin, lattice_error, launch_external, mesh_scenario, read_trajectory, write_file, Process,
+    MESH_D,
 };
 
 #[test]
@@ -37,18 +38,7 @@ fn a_formation_converges_across_hosts_with_ten_percent_loss() {
     let port = flockmesh_tests::free_port().unwrap();
     let endpoint = format!("tcp/{}:{port}", hosts.hub_ip());
     let run = dir.path().join("run");
-    let mut sim = launch(
-        &scenario,
-        "realtime",
-        &run,
-        &["--agents", "external", "--listen", &endpoint],
-    )
-    .unwrap();
-    assert!(
-        wait_for_file(&run.join("agents/uav3.toml"), Duration::from_secs(20)),
-        "{}",
-        sim.logs()
-    );
+    let mut sim = launch_external(&scenario, &run, &endpoint, "uav3").unwrap();
     let agent = bin("flockmesh-agent").unwrap();
     let mut agents = Vec::new();
     for (id, host) in ids.iter().zip(["a", "b", "c"]) {

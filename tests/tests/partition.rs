@@ -13,8 +13,8 @@ use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
 
-use flockmesh_tests::netns::{unavailable, wait_for_file, Hosts};
-use flockmesh_tests::{bin, launch, read_events, workspace_root, write_file, Process};
+use flockmesh_tests::netns::{unavailable, Hosts};
+use flockmesh_tests::{bin, launch_external, read_events, workspace_root, write_file, Process};
 
 /// Failover bound after the heal (s), as for kills and pauses.
 const HEAL_BOUND_S: f64 = 2.0;
@@ -70,18 +70,7 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     let port = flockmesh_tests::free_port().unwrap();
     let endpoint = format!("tcp/{}:{port}", hosts.hub_ip());
     let run = dir.path().join("run");
-    let mut sim = launch(
-        &scenario,
-        "realtime",
-        &run,
-        &["--agents", "external", "--listen", &endpoint],
-    )
-    .unwrap();
-    assert!(
-        wait_for_file(&run.join("agents/ugv3.toml"), Duration::from_secs(20)),
-        "no agent files\n{}",
-        sim.logs()
-    );
+    let mut sim = launch_external(&scenario, &run, &endpoint, "ugv3").unwrap();
     let agent = bin("flockmesh-agent").unwrap();
     let placement: BTreeMap<&str, Option<&str>> = [
         ("uav1", None),
