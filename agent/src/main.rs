@@ -161,12 +161,23 @@ async fn shutdown_signal() {
     }
 }
 
+/// The runtime the agent's loop runs on: one worker is plenty (the loop
+/// itself runs on the main thread in `block_on`; Zenoh has its own pools),
+/// and every extra worker is one more thread to wake on a Pi.
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
         .enable_all()
         .build()
         .context("starting the tokio runtime")
 }
+
+/// Zenoh's thread pools for an agent unless `ZENOH_RUNTIME` is set: one
+/// receive thread instead of Zenoh's two. An agent has one link (a client)
+/// or a handful (a peer) and receives a few hundred small samples a
+/// second; with two receive threads each sample may wake both, which cost
+/// a measurable share of a core (docs/benchmarks.md, "one agent").
+const AGENT_ZENOH_RUNTIME: &str = "(rx: (worker_threads: 1))";
 
 /// Asks the kernel for SIGTERM when our parent dies, then checks that the
 /// parent is still `pid` (it may have died before the request was made).
@@ -193,7 +204,16 @@ fn run_agent(args: &RunArgs) -> anyhow::Result<()> {
         exit_with_parent(pid)?;
     }
     let config = AgentConfig::load(&args.file, &args.overrides)?;
-    let report = runtime()?.block_on(mesh::run(config, &args.zenoh, shutdown_signal()))?;
+    // The loop runs as a task on the runtime's worker, the thread that also
+    // drives its timers and sockets, not on the main thread: a timer that
+    // fires then runs the loop where it fired instead of waking a second
+    // thread for it (two thread switches per wake-up saved).
+    let zenoh = args.zenoh.clone();
+    let report = runtime()?.block_on(async move {
+        tokio::spawn(async move { mesh::run(config, &zenoh, shutdown_signal()).await })
+            .await
+            .context("the agent task failed")?
+    })?;
     tracing::info!(?report, "finished");
     Ok(())
 }
@@ -239,6 +259,10 @@ fn run_explain(args: &ExplainArgs) -> anyhow::Result<()> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    // Before any thread exists: Zenoh reads this when it starts its pools.
+    if std::env::var_os("ZENOH_RUNTIME").is_none() {
+        std::env::set_var("ZENOH_RUNTIME", AGENT_ZENOH_RUNTIME);
+    }
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()

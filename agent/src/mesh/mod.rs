@@ -3,9 +3,13 @@
 //! Why this shape: everything the agent *decides* lives in pure cores
 //! ([`crate::step`], [`crate::runtime`], [`buffer`]); this module only moves
 //! bytes and reads the clock. Zenoh callbacks never block and never call
-//! Zenoh: they copy the sample into an unbounded tokio channel, and one task
-//! (the loop in [`run`]) owns all state, so there is no lock and no FIFO that
-//! could stall Zenoh's receive thread.
+//! Zenoh: they copy the sample into an unbounded queue, and one task (the
+//! loop in [`run`]) owns all state, so there is no lock and no FIFO that
+//! could stall Zenoh's receive thread. Two queues: a waking channel for
+//! what the loop must act on at once (lockstep poses, the estop, the
+//! goal, assignments, liveliness, queries), and in realtime the [`inbox`]
+//! for the high-rate poses and robot states, which the loop drains at
+//! each step without being woken by every sample.
 //!
 //! Per step the agent publishes Telemetry, then RobotCmd (the simbridge
 //! holds the terms when the command arrives). The failsafe
@@ -15,6 +19,7 @@
 
 pub mod buffer;
 pub mod driver;
+pub mod inbox;
 pub mod link;
 pub mod near;
 pub mod shard;
@@ -46,6 +51,7 @@ use crate::step::{Controller, RobotKind, StepInput, StepOutput};
 use buffer::PoseBuffer;
 use driver::{RobotDriver, ZenohDriver};
 use flockmesh_coordinator::service::{Coord, CoordOut};
+use inbox::{Inbox, InboxSender};
 use link::{DelayLine, LossStage};
 use shard::Shards;
 
@@ -93,6 +99,29 @@ enum Input {
     /// A `coord/candidate/<id>` token appeared (`true`) or went.
     Candidate(String, bool),
     Query(Served, Query),
+}
+
+/// Where a subscriber's callback puts its samples.
+#[derive(Clone)]
+enum Sink {
+    /// The waking channel: the loop handles the sample at once.
+    Wake(mpsc::UnboundedSender<Input>),
+    /// The realtime inbox: the sample waits for the next step.
+    Inbox(InboxSender<Input>),
+}
+
+impl Sink {
+    /// Never blocks; a send fails only once the loop has ended.
+    fn send(&self, input: Input) {
+        match self {
+            Sink::Wake(tx) => {
+                let _ = tx.send(input);
+            }
+            Sink::Inbox(tx) => {
+                tx.send(input);
+            }
+        }
+    }
 }
 
 /// Which queryable a query reached.
@@ -186,6 +215,8 @@ struct Agent<D: RobotDriver> {
     loss: LossStage,
     /// `receive_delay_ms`: what other robots say, held before it is seen.
     delay: DelayLine<Input>,
+    /// Realtime: poses and robot states since the last step.
+    inbox: Inbox<Input>,
     driver: D,
     pose_pub: zenoh::pubsub::Publisher<'static>,
     /// The sharded pose layout (`pose_cell_m`); `None`: flat, `pose_pub`.
@@ -250,7 +281,8 @@ impl<D: RobotDriver> Agent<D> {
     }
 
     /// Handles one input (an engaged emergency stop sends a Stop at once).
-    async fn handle(&mut self, input: Input) -> anyhow::Result<()> {
+    /// One input that arrived at `at` (since the epoch).
+    async fn handle(&mut self, input: Input, at: Duration) -> anyhow::Result<()> {
         match input {
             Input::AliveGone(id) => {
                 if self.table.remove(&id) {
@@ -271,13 +303,13 @@ impl<D: RobotDriver> Agent<D> {
                 Ok(())
             }
             Input::Query(served, query) => self.answer(served, query).await,
-            Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes).await,
+            Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes, at).await,
         }
     }
 
-    /// One input, then (lockstep) the pending tick if a pose or an
-    /// assignment may have completed it.
-    async fn handle_input(&mut self, input: Input) -> anyhow::Result<()> {
+    /// One input that arrived at `at` (since the epoch), then (lockstep)
+    /// the pending tick if a pose or an assignment may have completed it.
+    async fn handle_input(&mut self, input: Input, at: Duration) -> anyhow::Result<()> {
         let is_pose = matches!(
             input,
             Input::Sample {
@@ -285,7 +317,7 @@ impl<D: RobotDriver> Agent<D> {
                 ..
             }
         );
-        self.handle(input).await?;
+        self.handle(input, at).await?;
         if is_pose && self.pending.is_some() {
             self.try_finish_tick(false).await?;
         }
@@ -302,8 +334,13 @@ impl<D: RobotDriver> Agent<D> {
         }
     }
 
-    async fn sample(&mut self, source: Source, key: &str, bytes: &[u8]) -> anyhow::Result<()> {
-        let now = self.now();
+    async fn sample(
+        &mut self,
+        source: Source,
+        key: &str,
+        bytes: &[u8],
+        now: Duration,
+    ) -> anyhow::Result<()> {
         match source {
             Source::Pose => {
                 let id = match parse_key(key) {
@@ -776,7 +813,27 @@ impl<D: RobotDriver> Agent<D> {
     }
 
     /// Realtime: one timer period.
+    /// Realtime: everything the inbox holds, in arrival order (what
+    /// crosses the radio into the delay line, with its arrival instant),
+    /// then what the delay line has released by now.
+    async fn drain_inbox(&mut self) -> anyhow::Result<()> {
+        for (arrived, input) in self.inbox.drain() {
+            if self.delay.active() && self.crosses_the_radio(&input) {
+                self.delay.push(arrived, input);
+                continue;
+            }
+            let at = arrived.saturating_duration_since(self.epoch);
+            self.handle_input(input, at).await?;
+        }
+        while let Some(input) = self.delay.pop_due(Instant::now()) {
+            let at = self.now();
+            self.handle_input(input, at).await?;
+        }
+        Ok(())
+    }
+
     async fn realtime_step(&mut self) -> anyhow::Result<()> {
+        self.drain_inbox().await?;
         self.loop_tick += 1;
         let now = self.now();
         self.table.prune(now);
@@ -1011,6 +1068,15 @@ async fn run_inner(
     let keys = Keys::new(&config.fleet);
     let id = config.id.clone();
     let (tx, mut rx) = mpsc::unbounded_channel::<Input>();
+    let (inbox_tx, inbox) = inbox::inbox::<Input>();
+    let realtime = config.timing == Timing::Realtime;
+    // Realtime poses and robot states wait in the inbox for the next step;
+    // everything else (and lockstep poses, which complete ticks) wakes the
+    // loop.
+    let sink = |source: Source| match source {
+        Source::Pose | Source::State if realtime => Sink::Inbox(inbox_tx.clone()),
+        _ => Sink::Wake(tx.clone()),
+    };
 
     let driver = ZenohDriver::new(&session, &keys, &id, config.driver).await?;
     if config.timing == Timing::Lockstep && !driver.lockstep_capable() {
@@ -1053,7 +1119,7 @@ async fn run_inner(
             size,
             congestion,
             sharded_uav,
-            tx.clone(),
+            sink(Source::Pose),
         )
     });
     let mut subscribers = Vec::new();
@@ -1069,13 +1135,11 @@ async fn run_inner(
         if source == Source::Pose && sharded_uav {
             continue;
         }
-        let tx = tx.clone();
+        let tx = sink(source);
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |sample: zenoh::sample::Sample| {
-                // Never blocks: an unbounded send only fails when the loop
-                // has ended.
-                let _ = tx.send(Input::Sample {
+                tx.send(Input::Sample {
                     source,
                     key: sample.key_expr().as_str().to_owned(),
                     bytes: sample.payload().to_bytes().into_owned(),
@@ -1141,6 +1205,7 @@ async fn run_inner(
             config.receive_loss_seed,
             id.as_str(),
         ),
+        inbox,
         keys: keys.clone(),
         epoch,
         driver,
@@ -1216,7 +1281,6 @@ async fn run_inner(
     let period = Duration::from_secs_f64(1.0 / agent.config.rate_hz);
     let mut interval = tokio::time::interval(period);
     interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let realtime = agent.config.timing == Timing::Realtime;
     tokio::pin!(shutdown);
     let result: anyhow::Result<()> = loop {
         let delayed_due = agent.delay.next_due();
@@ -1229,14 +1293,16 @@ async fn run_inner(
                     agent.delay.push(Instant::now(), input);
                     continue;
                 }
-                if let Err(e) = agent.handle_input(input).await {
+                let at = agent.now();
+                if let Err(e) = agent.handle_input(input, at).await {
                     break Err(e);
                 }
             }
             _ = sleep_until(delayed_due), if delayed_due.is_some() => {
                 let mut failed = None;
                 while let Some(input) = agent.delay.pop_due(Instant::now()) {
-                    if let Err(e) = agent.handle_input(input).await {
+                    let at = agent.now();
+                    if let Err(e) = agent.handle_input(input, at).await {
                         failed = Some(e);
                         break;
                     }

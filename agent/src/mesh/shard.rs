@@ -13,12 +13,11 @@
 use std::collections::BTreeMap;
 
 use flockmesh_schemas::{AgentId, Cell, Keys};
-use tokio::sync::mpsc;
 use tracing::debug;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
 
-use super::{Input, Source};
+use super::{Input, Sink, Source};
 
 /// Cells to subscribe to and to drop when the own cell goes from `old` to
 /// `new` (both sorted).
@@ -42,7 +41,7 @@ pub(super) struct Shards {
     congestion: CongestionControl,
     /// Subscribe to the neighbourhood (UAVs); a UGV subscribes to every pose.
     follow: bool,
-    tx: mpsc::UnboundedSender<Input>,
+    tx: Sink,
     own: Option<(Cell, Publisher<'static>)>,
     subs: BTreeMap<Cell, Subscriber<()>>,
     /// Cell changes so far.
@@ -63,7 +62,7 @@ impl Shards {
         size: f64,
         congestion: CongestionControl,
         follow: bool,
-        tx: mpsc::UnboundedSender<Input>,
+        tx: Sink,
     ) -> Self {
         Self {
             session,
@@ -118,7 +117,7 @@ impl Shards {
                 .session
                 .declare_subscriber(key.clone())
                 .callback(move |sample: zenoh::sample::Sample| {
-                    let _ = tx.send(Input::Sample {
+                    tx.send(Input::Sample {
                         source: Source::Pose,
                         key: sample.key_expr().as_str().to_owned(),
                         bytes: sample.payload().to_bytes().into_owned(),
