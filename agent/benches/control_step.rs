@@ -13,7 +13,7 @@ fn neighbours(n: usize) -> Vec<Neighbour> {
             let t = k as f64 + 1.0;
             let radius = 0.4 + 2.5 * t / n as f64;
             Neighbour {
-                id: format!("uav{:03}", n - k),
+                id: format!("uav{:03}", n - k).into(),
                 q: Vec3::new(
                     radius * (2.4 * t).cos(),
                     radius * (2.4 * t).sin(),

@@ -84,7 +84,7 @@ pub fn ugv_step_inputs(
     let centre = members.iter().map(|m| m.0).sum::<Vec3>() / count;
     let velocity = members.iter().map(|m| m.1).sum::<Vec3>() / count;
     let virtual_agent = Neighbour {
-        id: virtual_neighbour_id(ugv_id),
+        id: virtual_neighbour_id(ugv_id).into(),
         q: Vec3::new(centre.x, centre.y, q.z),
         p: Vec3::new(velocity.x, velocity.y, 0.0),
     };
@@ -138,7 +138,7 @@ mod tests {
         )
         .expect("a non-empty cluster");
         assert_eq!(out.neighbours.len(), 1);
-        assert_eq!(out.neighbours[0].id, "cluster-ugv1");
+        assert_eq!(&*out.neighbours[0].id, "cluster-ugv1");
         assert_eq!(out.neighbours[0].q, Vec3::new(0.5, 1.0, 0.1));
         assert_eq!(out.neighbours[0].p, Vec3::new(0.1, 0.2, 0.0));
         assert_eq!(out.centre, Vec3::new(0.5, 1.0, 1.25));

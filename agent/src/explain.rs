@@ -362,7 +362,7 @@ pub fn prepare(snapshot: &Snapshot) -> Result<Prepared, ExplainError> {
             .neighbours
             .iter()
             .map(|n| Neighbour {
-                id: n.id.clone(),
+                id: n.id.as_str().into(),
                 q: vec3(&n.q),
                 p: vec3(&n.p),
             })
@@ -570,7 +570,11 @@ pub fn explain(snapshot: &Snapshot) -> Result<Explanation, ExplainError> {
             u: out.u.into(),
         },
         neighbours: report.neighbours,
-        neighbours_used: out.neighbours_used,
+        neighbours_used: out
+            .neighbours_used
+            .iter()
+            .map(|id| id.to_string())
+            .collect(),
         obstacles,
         orientation: report.orientation,
         command: CommandView {

@@ -171,7 +171,8 @@ pub struct StepOutput {
     /// saturated and fenced velocity for a UGV.
     pub u: Vec3,
     /// Neighbours used, sorted by id.
-    pub neighbours_used: Vec<String>,
+    #[serde(serialize_with = "crate::law::shared_id::serialize_all")]
+    pub neighbours_used: Vec<std::sync::Arc<str>>,
 }
 
 /// The per-robot controller: gains, formation, limits and state.
@@ -270,7 +271,7 @@ impl Controller {
         }
         if let Some(w) = neighbours.windows(2).find(|w| w[0].id == w[1].id) {
             return Err(LawError::DuplicateNeighbour {
-                id: w[0].id.clone(),
+                id: w[0].id.to_string(),
             });
         }
         let core = CoreInput {

@@ -34,7 +34,7 @@ fn table() -> NeighbourTable {
 }
 
 fn ids(ns: &[Neighbour]) -> Vec<&str> {
-    ns.iter().map(|n| n.id.as_str()).collect()
+    ns.iter().map(|n| &*n.id).collect()
 }
 
 #[test]
@@ -90,7 +90,7 @@ fn entries_go_stale_exactly_at_the_bound() {
     let fresh = |t: &NeighbourTable, now| {
         t.candidates(Vec3::zeros(), 10.0, KindFilter::Any, now)
             .into_iter()
-            .map(|n| n.id)
+            .map(|n| n.id.to_string())
             .collect::<Vec<_>>()
     };
     assert_eq!(fresh(&t, Duration::from_micros(1_499_999)), ["a", "b"]);

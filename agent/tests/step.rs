@@ -151,7 +151,7 @@ fn ugv_excludes_damping_terms() {
         epsilon = 1e-15
     );
     // Only b1 and b2 are within r = 3.5, in id order.
-    assert_eq!(u.neighbours_used, vec!["b1".to_string(), "b2".to_string()]);
+    assert_eq!(u.neighbours_used, vec!["b1".into(), "b2".into()]);
 }
 
 #[test]

@@ -130,7 +130,7 @@ fn replay_two_uavs(delay: usize, ticks: usize) -> Vec<[(Vec3, Vec3, Vec3); 2]> {
         for i in 0..2 {
             let j = 1 - i;
             let neighbours = [Neighbour {
-                id: specs[j].id.clone(),
+                id: specs[j].id.as_str().into(),
                 q: view[j].0,
                 p: view[j].1,
             }];
@@ -172,7 +172,10 @@ fn first_rows_match_a_direct_controller_step() {
     // The two start 0.806 m apart, farther than d = 0.5, so the gradient
     // pulls a towards b (+x) at tick 0.
     assert!(direct[0][0].0.x > 0.0);
-    assert_eq!(run.ticks[0].agents[0].neighbours, vec!["b".to_string()]);
+    assert_eq!(
+        run.ticks[0].agents[0].neighbours,
+        vec![std::sync::Arc::<str>::from("b")]
+    );
 
     // The CSV row of tick 0, agent a, is the record printed with `{}`.
     let dir = tempfile::tempdir().expect("dir");

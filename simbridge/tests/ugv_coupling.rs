@@ -71,7 +71,7 @@ fn ugv_ends_at_d_ugv_from_its_cluster_at_the_commanded_angle() {
     // Its only neighbour is the virtual cluster agent.
     assert_eq!(
         last.agents[ugv].neighbours,
-        vec!["cluster-ugv1".to_string()]
+        vec![std::sync::Arc::<str>::from("cluster-ugv1")]
     );
 
     let m = metrics::compute(&scenario, &run);

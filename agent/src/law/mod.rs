@@ -17,6 +17,7 @@
 pub mod formation;
 pub mod obstacle;
 pub mod params;
+pub mod shared_id;
 pub mod sigma;
 pub mod terms;
 
@@ -28,6 +29,8 @@ pub use terms::{
     ObstacleReport, OrientationReport,
 };
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
 /// World-frame 3-vector (m, m/s or m/s²).
@@ -37,8 +40,11 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Neighbour {
-    /// The neighbour's id.
-    pub id: String,
+    /// The neighbour's id, shared: the law hands it back in
+    /// `neighbours_used` without allocating (a pure run of 10,000 UAVs
+    /// has over a million neighbour pairs per tick).
+    #[serde(with = "shared_id")]
+    pub id: Arc<str>,
     /// Position (m).
     pub q: Vec3,
     /// Velocity (m/s).
@@ -126,7 +132,8 @@ pub struct LawOutput {
     /// The terms and their sum.
     pub terms: Terms,
     /// Ids of the neighbours within range, in the order summed.
-    pub neighbours_used: Vec<String>,
+    #[serde(serialize_with = "shared_id::serialize_all")]
+    pub neighbours_used: Vec<Arc<str>>,
 }
 
 /// Why the law refused to produce a command.

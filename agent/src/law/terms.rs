@@ -193,7 +193,7 @@ pub(crate) fn evaluate(
     integral: Vec3,
     dt: f64,
     mut report: Option<&mut LawReport>,
-) -> Result<(Terms, Vec3, Vec<String>), LawError> {
+) -> Result<(Terms, Vec3, Vec<std::sync::Arc<str>>), LawError> {
     let eps = gains.epsilon;
     let r_alpha = gains.r_alpha();
     let d_beta = gains.d_beta();
@@ -216,12 +216,12 @@ pub(crate) fn evaluate(
         let n2 = diff.norm_squared();
         let distance = n2.sqrt();
         let sigma_distance = sigma_norm_of_squared(n2, eps);
-        let is_self = n.id == input.id;
+        let is_self = *n.id == *input.id;
         let in_range = distance < gains.r;
         if is_self || !in_range {
             if let Some(rep) = report.as_deref_mut() {
                 rep.neighbours.push(NeighbourReport {
-                    id: n.id.clone(),
+                    id: n.id.to_string(),
                     distance,
                     sigma_distance,
                     desired_distance: formation.try_desired_distance(gains, input.id, &n.id).ok(),
@@ -252,13 +252,13 @@ pub(crate) fn evaluate(
         e_i += phi_a * n_ij;
         cons_sum += a_ij * (n.p - p);
         q_sum += n.q;
-        if orientation_agent == Some(n.id.as_str()) {
+        if orientation_agent == Some(&*n.id) {
             q_oa = Some(n.q);
         }
         used.push(n.id.clone());
         if let Some(rep) = report.as_deref_mut() {
             rep.neighbours.push(NeighbourReport {
-                id: n.id.clone(),
+                id: n.id.to_string(),
                 distance,
                 sigma_distance,
                 desired_distance: Some(d_ij),
@@ -540,7 +540,7 @@ mod tests {
         .unwrap();
         assert!(out.terms.grad.norm() < 1e-15, "{:?}", out.terms.grad);
         assert!(out.terms.int.norm() < 1e-15);
-        assert_eq!(out.neighbours_used, vec!["b".to_string()]);
+        assert_eq!(out.neighbours_used, vec![std::sync::Arc::<str>::from("b")]);
     }
 
     #[test]

@@ -50,14 +50,14 @@ pub struct Inbox<T>(mpsc::UnboundedReceiver<(Instant, T)>);
 impl<T> Inbox<T> {
     /// The next queued item with its arrival instant, oldest first;
     /// `None` when the inbox is empty (or every sender is gone).
-    pub fn next(&mut self) -> Option<(Instant, T)> {
+    pub fn try_next(&mut self) -> Option<(Instant, T)> {
         self.0.try_recv().ok()
     }
 
     /// Everything queued now, oldest first.
     pub fn drain(&mut self) -> Vec<(Instant, T)> {
         let mut out = Vec::with_capacity(self.0.len());
-        while let Some(item) = self.next() {
+        while let Some(item) = self.try_next() {
             out.push(item);
         }
         out
@@ -89,7 +89,7 @@ mod tests {
         assert!(got[0].0 >= before && got[0].0 < middle, "stamped at send");
         assert!(got[1].0 >= middle && got[2].0 >= got[1].0);
         assert!(rx.drain().is_empty());
-        assert!(rx.next().is_none());
+        assert!(rx.try_next().is_none());
     }
 
     #[test]

@@ -907,7 +907,7 @@ impl<D: RobotDriver> Agent<D> {
             u: u.into(),
             neighbours: neighbours
                 .iter()
-                .filter_map(|id| AgentId::new(id).ok())
+                .filter_map(|id| AgentId::new(&**id).ok())
                 .collect(),
             loop_period_us: micros(period),
             compute_us: micros(compute),
@@ -986,7 +986,7 @@ impl<D: RobotDriver> Agent<D> {
                     .iter()
                     .filter(|(_, s)| s.kind == RobotKind::Uav && (s.q - q).norm() < r)
                     .map(|(id, s)| Neighbour {
-                        id: id.clone(),
+                        id: id.as_str().into(),
                         q: s.q,
                         p: s.p,
                     })

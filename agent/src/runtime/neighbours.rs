@@ -327,7 +327,7 @@ impl NeighbourTable {
                 self.is_fresh(e, now) && kinds.admits(e.pose.kind) && (e.pose.q - own_q).norm() < r
             })
             .map(|e| Neighbour {
-                id: e.id.clone(),
+                id: e.id.as_str().into(),
                 q: e.pose.q,
                 p: e.pose.p,
             })

@@ -10,7 +10,7 @@ pub fn others(ids: &[String], qs: &[Vec3], ps: &[Vec3], i: usize) -> Vec<Neighbo
     (0..qs.len())
         .filter(|&j| j != i)
         .map(|j| Neighbour {
-            id: ids[j].clone(),
+            id: ids[j].as_str().into(),
             q: qs[j],
             p: ps[j],
         })

@@ -608,11 +608,7 @@ fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>, yaw_rad: f64) -> Age
             terms: terms_of(t),
             u: Vec3::new(t.u[0], t.u[1], t.u[2]),
             world_velocity,
-            neighbours: t
-                .neighbours
-                .iter()
-                .map(|n| n.as_str().to_string())
-                .collect(),
+            neighbours: t.neighbours.iter().map(|n| n.as_str().into()).collect(),
         },
         None => AgentOutput {
             world_velocity,

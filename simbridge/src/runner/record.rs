@@ -5,6 +5,8 @@
 //! and the metrics read them; tests build them by hand to check metrics
 //! against worked answers.
 
+use std::sync::Arc;
+
 use flockmesh_agent::law::Terms;
 use serde::Serialize;
 
@@ -39,7 +41,7 @@ pub struct AgentRecord {
     pub world_velocity: Vec3,
     /// Ids of the neighbours the law used, in id order (a UGV's only
     /// possible neighbour is its virtual `cluster-<ugv>` agent).
-    pub neighbours: Vec<String>,
+    pub neighbours: Vec<Arc<str>>,
 }
 
 /// The cluster one UGV follows at one tick.

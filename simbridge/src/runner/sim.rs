@@ -22,6 +22,8 @@
 //! seeded from the scenario seed, so a scenario and a seed give the same
 //! records bit for bit.
 
+use std::sync::Arc;
+
 use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
 use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
 use flockmesh_agent::step::{Controller, ControllerState, Geofence, Limits, RobotKind, StepInput};
@@ -108,6 +110,8 @@ impl Plant {
 
 struct SimAgent {
     id: String,
+    /// The id again, shared with every neighbour list that holds it.
+    shared_id: Arc<str>,
     kind: AgentKind,
     plant: Plant,
     controller: Controller,
@@ -218,7 +222,7 @@ pub struct AgentOutput {
     /// The world-frame velocity setpoint the plant takes (m/s).
     pub world_velocity: Vec3,
     /// Ids of the neighbours the law used.
-    pub neighbours: Vec<String>,
+    pub neighbours: Vec<Arc<str>>,
 }
 
 impl AgentOutput {
@@ -310,6 +314,7 @@ impl<'s> Simulation<'s> {
             };
             agents.push(SimAgent {
                 id: spec.id.clone(),
+                shared_id: spec.id.as_str().into(),
                 kind: spec.kind,
                 plant,
                 controller,
@@ -667,6 +672,9 @@ impl<'s> Simulation<'s> {
                 AgentKind::Uav => {
                     let me = uav_cursor;
                     uav_cursor += 1;
+                    // Shared ids: no allocation per neighbour pair (at
+                    // N = 10,000 with 136 neighbours each, allocating and
+                    // freeing the ids was a quarter of a tick).
                     let neighbours: Vec<Neighbour> = grid
                         .query(&uav_points, mq, r_uav)
                         .into_iter()
@@ -674,7 +682,7 @@ impl<'s> Simulation<'s> {
                         .map(|j| {
                             let a = self.uavs[j];
                             Neighbour {
-                                id: self.agents[a].id.clone(),
+                                id: self.agents[a].shared_id.clone(),
                                 q: view[a].0,
                                 p: view[a].1,
                             }
