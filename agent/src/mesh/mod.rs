@@ -812,7 +812,6 @@ impl<D: RobotDriver> Agent<D> {
         })
     }
 
-    /// Realtime: one timer period.
     /// Realtime: everything the inbox holds, in arrival order (what
     /// crosses the radio into the delay line, with its arrival instant),
     /// then what the delay line has released by now.
@@ -832,6 +831,7 @@ impl<D: RobotDriver> Agent<D> {
         Ok(())
     }
 
+    /// Realtime: one timer period.
     async fn realtime_step(&mut self) -> anyhow::Result<()> {
         self.drain_inbox().await?;
         self.loop_tick += 1;
