@@ -161,9 +161,9 @@ async fn shutdown_signal() {
     }
 }
 
-/// The runtime the agent's loop runs on: one worker is plenty (the loop
-/// itself runs on the main thread in `block_on`; Zenoh has its own pools),
-/// and every extra worker is one more thread to wake on a Pi.
+/// The runtime the agent's loop runs on: one worker is plenty (the loop is
+/// one task; Zenoh has its own pools), and every extra worker is one more
+/// thread to wake on a Pi.
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)

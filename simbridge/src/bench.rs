@@ -4,8 +4,8 @@
 //!
 //! - **Latency**: a pose published by one client session until the
 //!   receiving agent's loop has it in its neighbour table (callback →
-//!   channel → loop → key parse → decode → table, the agent's own code
-//!   path and types), against a raw Zenoh put → subscriber callback, over
+//!   inbox, stamped → loop → key parse → decode → table, the agent's own
+//!   code path and types), against a raw Zenoh put → subscriber callback, over
 //!   the same router on loopback, interleaved sample by sample.
 //! - **Fan-in**: pose messages each agent receives per tick as the fleet
 //!   grows at constant density, flat layout (`pose/**`) against the
@@ -28,7 +28,6 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, Context as _, Result};
 use flockmesh_agent::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
-use flockmesh_agent::step::RobotKind;
 use flockmesh_coordinator::net::{SessionMode, ZenohArgs};
 use flockmesh_schemas::{
     decode, encode, parse_key, AgentId, Cell, FleetName, Header, Keys, Pose, Stamp, Topic,
@@ -301,14 +300,7 @@ async fn latency(samples: usize) -> Result<Latency> {
                 let Ok(pose) = decode::<Pose>(&bytes) else {
                     continue;
                 };
-                let sample = PoseSample {
-                    kind: RobotKind::Uav,
-                    q: pose.q.into(),
-                    p: pose.p.into(),
-                    yaw_rad: pose.yaw_rad,
-                    seq: pose.header.seq,
-                    stamp: pose.header.stamp,
-                };
+                let sample = PoseSample::from(&pose);
                 let at = arrived.saturating_duration_since(base);
                 if table.upsert(id.as_str(), sample, at).is_ok() {
                     let usable = at + started.elapsed();
@@ -547,8 +539,13 @@ fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<Lockst
     mesh.tick_timeout = Duration::from_secs(30);
     run_mesh(&scenario, &mesh)?;
     let timing = read_json(&dir.join("timing.json"))?;
-    let ticks = timing["ticks"].as_u64().unwrap_or(0);
-    let tps = timing["ticks_per_s"].as_f64().unwrap_or(f64::NAN);
+    let field = |name: &str| {
+        timing[name]
+            .as_f64()
+            .ok_or_else(|| anyhow!("{}: no number `{name}`", dir.join("timing.json").display()))
+    };
+    let ticks = field("ticks")? as u64;
+    let tps = field("ticks_per_s")?;
     Ok(LockstepRow {
         n,
         ticks,

@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serializer};
 
 /// Serializes a shared id as a string.
 pub fn serialize<S: Serializer>(id: &Arc<str>, s: S) -> Result<S::Ok, S::Error> {
@@ -18,12 +18,13 @@ pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Arc<str>, D::Error
 
 /// Serializes a list of shared ids as a list of strings.
 pub fn serialize_all<S: Serializer>(ids: &[Arc<str>], s: S) -> Result<S::Ok, S::Error> {
-    let plain: Vec<&str> = ids.iter().map(|id| &**id).collect();
-    plain.serialize(s)
+    s.collect_seq(ids.iter().map(|id| &**id))
 }
 
 #[cfg(test)]
 mod tests {
+    use serde::Serialize;
+
     use super::*;
 
     #[derive(Debug, PartialEq, Serialize, Deserialize)]

@@ -280,8 +280,8 @@ impl<D: RobotDriver> Agent<D> {
         }
     }
 
-    /// Handles one input (an engaged emergency stop sends a Stop at once).
-    /// One input that arrived at `at` (since the epoch).
+    /// Handles one input that arrived at `at` (since the epoch); an
+    /// engaged emergency stop sends a Stop at once.
     async fn handle(&mut self, input: Input, at: Duration) -> anyhow::Result<()> {
         match input {
             Input::AliveGone(id) => {
@@ -363,17 +363,7 @@ impl<D: RobotDriver> Agent<D> {
                 let Some(pose) = self.decode::<Pose>(key, bytes) else {
                     return Ok(());
                 };
-                let sample = PoseSample {
-                    kind: match pose.kind {
-                        flockmesh_schemas::RobotKind::Uav => RobotKind::Uav,
-                        flockmesh_schemas::RobotKind::Ugv => RobotKind::Ugv,
-                    },
-                    q: Vec3::from(pose.q),
-                    p: Vec3::from(pose.p),
-                    yaw_rad: pose.yaw_rad,
-                    seq: pose.header.seq,
-                    stamp: pose.header.stamp,
-                };
+                let sample = PoseSample::from(&pose);
                 if let Stamp::Tick(t) = pose.header.stamp {
                     self.buffer.insert(id.as_str(), t, sample);
                 }

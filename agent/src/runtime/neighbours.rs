@@ -38,7 +38,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use flockmesh_schemas::Stamp;
+use flockmesh_schemas::{Pose, Stamp};
 
 use super::{age, ConfigError};
 use crate::law::{Neighbour, Vec3};
@@ -104,6 +104,23 @@ pub struct PoseSample {
     /// The sender's stamp (kept for telemetry; not
     /// used for ordering or staleness).
     pub stamp: Stamp,
+}
+
+impl From<&Pose> for PoseSample {
+    /// The fields of a decoded wire pose (the decoder has validated them).
+    fn from(pose: &Pose) -> Self {
+        Self {
+            kind: match pose.kind {
+                flockmesh_schemas::RobotKind::Uav => RobotKind::Uav,
+                flockmesh_schemas::RobotKind::Ugv => RobotKind::Ugv,
+            },
+            q: Vec3::from(pose.q),
+            p: Vec3::from(pose.p),
+            yaw_rad: pose.yaw_rad,
+            seq: pose.header.seq,
+            stamp: pose.header.stamp,
+        }
+    }
 }
 
 /// One stored neighbour.

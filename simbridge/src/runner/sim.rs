@@ -109,9 +109,8 @@ impl Plant {
 }
 
 struct SimAgent {
-    id: String,
-    /// The id again, shared with every neighbour list that holds it.
-    shared_id: Arc<str>,
+    /// Shared with every neighbour list that holds it.
+    id: Arc<str>,
     kind: AgentKind,
     plant: Plant,
     controller: Controller,
@@ -313,8 +312,7 @@ impl<'s> Simulation<'s> {
                 }
             };
             agents.push(SimAgent {
-                id: spec.id.clone(),
-                shared_id: spec.id.as_str().into(),
+                id: spec.id.as_str().into(),
                 kind: spec.kind,
                 plant,
                 controller,
@@ -358,7 +356,7 @@ impl<'s> Simulation<'s> {
         self.agents
             .iter()
             .map(|a| AgentInfo {
-                id: a.id.clone(),
+                id: a.id.to_string(),
                 kind: a.kind,
             })
             .collect()
@@ -518,12 +516,12 @@ impl<'s> Simulation<'s> {
                 let ugv_in: Vec<(String, Vec3)> = self
                     .ugvs
                     .iter()
-                    .map(|u| (self.agents[u.agent].id.clone(), view[u.agent].0))
+                    .map(|u| (self.agents[u.agent].id.to_string(), view[u.agent].0))
                     .collect();
                 let uav_in: Vec<(String, Vec3)> = self
                     .uavs
                     .iter()
-                    .map(|&i| (self.agents[i].id.clone(), view[i].0))
+                    .map(|&i| (self.agents[i].id.to_string(), view[i].0))
                     .collect();
                 cluster_update = Some(clusterer.update(t, &ugv_in, &uav_in));
             }
@@ -537,11 +535,11 @@ impl<'s> Simulation<'s> {
                     .ugvs
                     .iter()
                     .map(|u| EventAssignment {
-                        ugv: self.agents[u.agent].id.clone(),
+                        ugv: self.agents[u.agent].id.to_string(),
                         members: u
                             .members
                             .iter()
-                            .map(|&m| self.agents[m].id.clone())
+                            .map(|&m| self.agents[m].id.to_string())
                             .collect(),
                     })
                     .collect();
@@ -594,7 +592,7 @@ impl<'s> Simulation<'s> {
                     let in_range = inputs.distance_m < r_ugv;
                     if in_range != self.ugvs[n].in_range {
                         self.ugvs[n].in_range = in_range;
-                        let ugv = self.agents[i].id.clone();
+                        let ugv = self.agents[i].id.to_string();
                         range_events.push(if in_range {
                             EventKind::UgvClusterInRange {
                                 ugv,
@@ -682,7 +680,7 @@ impl<'s> Simulation<'s> {
                         .map(|j| {
                             let a = self.uavs[j];
                             Neighbour {
-                                id: self.agents[a].shared_id.clone(),
+                                id: self.agents[a].id.clone(),
                                 q: view[a].0,
                                 p: view[a].1,
                             }
@@ -805,11 +803,15 @@ impl<'s> Simulation<'s> {
             u.members = update
                 .assignments
                 .iter()
-                .find(|a| &a.ugv == id)
+                .find(|a| *a.ugv == **id)
                 .map(|a| {
                     a.members
                         .iter()
-                        .filter_map(|m| self.agents.binary_search_by(|x| x.id.as_str().cmp(m)).ok())
+                        .filter_map(|m| {
+                            self.agents
+                                .binary_search_by(|x| (*x.id).cmp(m.as_str()))
+                                .ok()
+                        })
                         .collect()
                 })
                 .unwrap_or_default();
