@@ -1,8 +1,12 @@
 //! Cost of one agent's `Controller::step` with 1, 8 and 64 neighbours (all
-//! within range, so every pair does the full work) and two obstacles.
+//! within range, so every pair does the full work) and two obstacles:
+//! `bare` is the law with the safety filter off, `filtered` the default
+//! step, whose filter sees the same neighbours as robots (their states one
+//! tick old), side by side in one run (docs/safety.md).
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use flockmesh_agent::law::{Formation, Gains, Goal, Neighbour, Obstacle, OrientationRef, Vec3};
+use flockmesh_agent::safety::{Other, SafetyParams, SafetyView};
 use flockmesh_agent::step::{Controller, Limits, RobotKind, StepInput};
 
 /// `n` neighbours on a deterministic spiral within 3 m (r = 3.5), ids in
@@ -52,25 +56,45 @@ fn bench_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("control_step");
     for n in [1usize, 8, 64] {
         let ns = neighbours(n);
-        let mut controller = Controller::new(
-            RobotKind::Uav,
-            Gains::default(),
-            Formation::Lattice,
-            limits.clone(),
-        );
-        let input = StepInput {
-            id: "uav000",
-            q: Vec3::zeros(),
-            p: Vec3::new(0.1, 0.0, 0.0),
-            yaw_rad: 0.2,
-            neighbours: &ns,
-            obstacles: &obstacles,
-            goal: Some(&goal),
-            orientation: Some(&orientation),
-        };
-        group.bench_with_input(BenchmarkId::new("uav_neighbours", n), &input, |b, input| {
-            b.iter(|| controller.step(black_box(input), black_box(0.02)))
-        });
+        let others: Vec<Other> = ns
+            .iter()
+            .map(|nb| Other {
+                q: nb.q,
+                p: nb.p,
+                age_s: 0.02,
+                lost: false,
+            })
+            .collect();
+        for (name, filtered) in [("bare", false), ("filtered", true)] {
+            let controller = Controller::new(
+                RobotKind::Uav,
+                Gains::default(),
+                Formation::Lattice,
+                limits.clone(),
+            );
+            let mut controller = match filtered {
+                true => controller,
+                false => controller.with_safety(SafetyParams::off(RobotKind::Uav)),
+            };
+            let input = StepInput {
+                id: "uav000",
+                q: Vec3::zeros(),
+                p: Vec3::new(0.1, 0.0, 0.0),
+                yaw_rad: 0.2,
+                neighbours: &ns,
+                obstacles: &obstacles,
+                goal: Some(&goal),
+                orientation: Some(&orientation),
+                safety: SafetyView {
+                    others: if filtered { &others } else { &[] },
+                    obstacles: None,
+                    obstacle_velocities: &[],
+                },
+            };
+            group.bench_with_input(BenchmarkId::new(name, n), &input, |b, input| {
+                b.iter(|| controller.step(black_box(input), black_box(0.02)))
+            });
+        }
     }
     group.finish();
 }

@@ -21,8 +21,9 @@
 //! receive_jitter_ms = 0.0    # ... plus a uniform jitter in [0, this)
 //! receive_loss = 0.0         # realtime: drop this share of received poses/assignments (< 1)
 //! receive_loss_seed = 0      # ... seeded draws (mixed with the id)
-//! lockstep_timeout_s = 5.0   # lockstep: max wait for the roster's poses of a tick
-//! staleness_s = 0.5          # neighbour entries older than this are dropped
+//! lockstep_timeout_s = 5.0   # lockstep: log who is missing after this long (never proceeds without)
+//! staleness_s = 0.5          # neighbours not heard this long leave the law...
+//! gone_after_s = 2.0         # ... and, kept as obstacles until then, the filter
 //! hold_after_s = 0.5         # no own state this long -> Hold
 //! stop_after_s = 2.0         # ... this long -> Stop
 //! [gains]                    # GainsConfig (thesis names)
@@ -32,6 +33,8 @@
 //!                            # command = "velocity" | "wheel_speeds", [ugv.omni]
 //! [coordinator]              # UGV only: candidate, period_s, start_after_s,
 //!                            # [coordinator.clustering] (rule, max_iterations, seed)
+//! [safety]                   # enabled, separation_m, vertical_factor, obstacle_margin_m,
+//!                            # margin_m, gain, lag_s, neighbour_speed_m_s (crate::safety)
 //! ```
 
 use std::collections::BTreeMap;
@@ -188,6 +191,8 @@ pub struct RawAgentConfig {
     pub lockstep_timeout_s: Option<f64>,
     /// Default 0.5 s.
     pub staleness_s: Option<f64>,
+    /// Default 2 s; `>= staleness_s`.
+    pub gone_after_s: Option<f64>,
     /// Default 0.5 s.
     pub hold_after_s: Option<f64>,
     /// Default 2 s.
@@ -207,6 +212,10 @@ pub struct RawAgentConfig {
     /// UGV: the embedded coordinator (election and clustering).
     #[serde(default)]
     pub coordinator: Option<RawCoordinator>,
+    /// The safety filter (on by default; `enabled = false` flies the bare
+    /// law).
+    #[serde(default)]
+    pub safety: crate::safety::SafetyConfig,
 }
 
 /// Command-line overrides of file values (`None` = keep the file's).
@@ -293,8 +302,11 @@ pub struct AgentConfig {
     pub receive_loss_seed: u64,
     /// Lockstep: longest wait for the roster's poses of one tick.
     pub lockstep_timeout: Duration,
-    /// Realtime: neighbour entries this old are stale.
+    /// Realtime: neighbour entries this old are stale (the law forgets
+    /// them; the safety filter keeps them as lost robots).
     pub staleness: Duration,
+    /// Realtime: neighbour entries this old are gone (dropped).
+    pub gone_after: Duration,
     /// Hold after this long without own state.
     pub hold_after: Duration,
     /// Stop after this long without own state (≥ `hold_after`).
@@ -311,6 +323,8 @@ pub struct AgentConfig {
     pub wheels: Option<OmniWheelGeometry>,
     /// `Some` exactly for a UGV: its embedded coordinator.
     pub coordinator: Option<CoordinatorConfig>,
+    /// The safety filter's settings.
+    pub safety: crate::safety::SafetyParams,
 }
 
 /// Why a configuration cannot be used.
@@ -492,6 +506,14 @@ impl AgentConfig {
         let receive_jitter = millis("receive_jitter_ms", raw.receive_jitter_ms)?;
         let lockstep_timeout = seconds("lockstep_timeout_s", raw.lockstep_timeout_s, 5.0)?;
         let staleness = seconds("staleness_s", raw.staleness_s, 0.5)?;
+        let gone_after = seconds("gone_after_s", raw.gone_after_s, 2.0)?;
+        if gone_after < staleness {
+            return Err(invalid(
+                "gone_after_s",
+                gone_after.as_secs_f64(),
+                "must be >= staleness_s",
+            ));
+        }
         let hold_after = seconds("hold_after_s", raw.hold_after_s, 0.5)?;
         let stop_after = seconds("stop_after_s", raw.stop_after_s, 2.0)?;
         if stop_after < hold_after {
@@ -564,6 +586,7 @@ impl AgentConfig {
             }),
         };
         limits.validate()?;
+        let safety = raw.safety.resolve(kind, "safety")?;
         let ugv = match (kind, &raw.ugv) {
             (RobotKind::Ugv, None) => {
                 return Err(ConfigError::Missing {
@@ -652,6 +675,7 @@ impl AgentConfig {
             receive_loss_seed,
             lockstep_timeout,
             staleness,
+            gone_after,
             hold_after,
             stop_after,
             gains,
@@ -661,6 +685,7 @@ impl AgentConfig {
             ugv,
             wheels,
             coordinator,
+            safety,
         })
     }
 }

@@ -296,6 +296,9 @@ pub struct Prepared {
     pub goal: Option<Goal>,
     /// Orientation reference.
     pub orientation: Option<OrientationRef>,
+    /// The snapshot's neighbours as the safety filter's robots (their
+    /// states taken as fresh).
+    pub others: Vec<crate::safety::Other>,
 }
 
 impl Prepared {
@@ -310,6 +313,11 @@ impl Prepared {
             obstacles: &self.obstacles,
             goal: self.goal.as_ref(),
             orientation: self.orientation.as_ref(),
+            safety: crate::safety::SafetyView {
+                others: &self.others,
+                obstacles: None,
+                obstacle_velocities: &[],
+            },
         }
     }
 }
@@ -356,8 +364,19 @@ pub fn prepare(snapshot: &Snapshot) -> Result<Prepared, ExplainError> {
     };
     let controller =
         Controller::new(snapshot.agent.kind, gains, formation, limits).with_state(state);
+    let others = snapshot
+        .neighbours
+        .iter()
+        .map(|n| crate::safety::Other {
+            q: vec3(&n.q),
+            p: vec3(&n.p),
+            age_s: 0.0,
+            lost: false,
+        })
+        .collect();
     Ok(Prepared {
         controller,
+        others,
         neighbours: snapshot
             .neighbours
             .iter()
@@ -479,6 +498,11 @@ pub struct CommandView {
     pub world_velocity: VecView,
     /// Body frame (m/s).
     pub body_velocity: VecView,
+    /// The safety filter's correction of the world setpoint (m/s): zero
+    /// when it did not act (docs/safety.md).
+    pub safe: VecView,
+    /// The filter found no safe command and braked.
+    pub safety_infeasible: bool,
 }
 
 /// Everything `explain` prints.
@@ -580,6 +604,8 @@ pub fn explain(snapshot: &Snapshot) -> Result<Explanation, ExplainError> {
         command: CommandView {
             world_velocity: world_velocity.into(),
             body_velocity: body_velocity.into(),
+            safe: out.safety.correction.into(),
+            safety_infeasible: out.safety.infeasible,
         },
         state_before,
         state_after: controller.state().clone(),
@@ -773,7 +799,11 @@ pub fn render_table(e: &Explanation) -> String {
 
     let c = &e.command;
     let _ = writeln!(s, "\ncommand (velocity setpoint, m/s)");
-    for (name, v) in [("world", &c.world_velocity), ("body", &c.body_velocity)] {
+    for (name, v) in [
+        ("world", &c.world_velocity),
+        ("body", &c.body_velocity),
+        ("safe", &c.safe),
+    ] {
         let _ = writeln!(
             s,
             "  {:<7} {:>11.6} {:>11.6} {:>11.6} {:>11.6}",

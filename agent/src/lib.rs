@@ -16,6 +16,7 @@ pub mod kinematics;
 pub mod law;
 pub mod mesh;
 pub mod runtime;
+pub mod safety;
 pub mod step;
 
 pub use law::Vec3;

@@ -12,10 +12,16 @@
 //!    repeated id is an error.
 //! 3. Law terms ([`crate::law::compute_terms`]).
 //! 4. UAV (double integrator): `u = sat(total, max_accel)`,
-//!    `v_sp ← sat(v_sp + u·dt, max_speed)`, geofence; UGV (single
-//!    integrator): `v = sat(total, max_speed)`, geofence.
-//!    Saturation scales by norm, keeping the direction.
-//! 5. Body frame: `v_body = R(yaw)ᵀ v_world` (thesis eq. 5.1 gives
+//!    `v_nom = sat(v_sp + u·dt, max_speed)`; UGV (single integrator):
+//!    `v_nom = sat(total, max_speed)`. Saturation scales by norm, keeping
+//!    the direction.
+//! 5. The safety filter ([`crate::safety`]): `v = filter(v_nom)`, the
+//!    nearest setpoint that keeps every robot of the kind and every
+//!    obstacle apart (bit for bit `v_nom` when nothing is near or the
+//!    filter is off); its correction `v − v_nom` is the step's `safety`
+//!    term. Then the geofence; the UAV's stored setpoint is the result, so
+//!    the integrator does not wind up against the filter.
+//! 6. Body frame: `v_body = R(yaw)ᵀ v_world` (thesis eq. 5.1 gives
 //!    `v_world = R(yaw) v_body`); z is unchanged.
 //!
 //! Geofence: for each axis, a setpoint component is zeroed when it points
@@ -29,6 +35,7 @@ use crate::law::{
     Dynamics, Formation, Gains, Goal, LawError, LawReport, LawState, Neighbour, Obstacle,
     OrientationRef, Terms, Vec3,
 };
+use crate::safety::{self, SafetyParams, SafetyReport, SafetyView};
 use serde::{Deserialize, Serialize};
 
 /// The kind of robot (the same two kinds as `flockmesh_schemas`).
@@ -149,6 +156,9 @@ pub struct StepInput<'a> {
     pub goal: Option<&'a Goal>,
     /// Orientation reference.
     pub orientation: Option<&'a OrientationRef>,
+    /// What the safety filter sees: every robot of this kind the agent
+    /// hears (not only the law's neighbours) and the obstacles' velocities.
+    pub safety: SafetyView<'a>,
 }
 
 /// The velocity setpoint to send, in both frames.
@@ -173,6 +183,8 @@ pub struct StepOutput {
     /// Neighbours used, sorted by id.
     #[serde(serialize_with = "crate::law::shared_id::serialize_all")]
     pub neighbours_used: Vec<std::sync::Arc<str>>,
+    /// What the safety filter did (its correction is the `safe` term).
+    pub safety: SafetyReport,
 }
 
 /// The per-robot controller: gains, formation, limits and state.
@@ -182,6 +194,7 @@ pub struct Controller {
     gains: Gains,
     formation: Formation,
     limits: Limits,
+    safety: SafetyParams,
     state: ControllerState,
 }
 
@@ -223,15 +236,24 @@ pub fn world_to_body(v: &Vec3, yaw_rad: f64) -> Vec3 {
 }
 
 impl Controller {
-    /// A controller with zero state.
+    /// A controller with zero state and the safety filter's defaults for
+    /// `kind` (on).
     pub fn new(kind: RobotKind, gains: Gains, formation: Formation, limits: Limits) -> Self {
         Controller {
             kind,
             gains,
             formation,
             limits,
+            safety: SafetyParams::defaults(kind),
             state: ControllerState::default(),
         }
+    }
+
+    /// Replaces the safety filter's settings (`SafetyParams::off` gives
+    /// the bare law).
+    pub fn with_safety(mut self, safety: SafetyParams) -> Self {
+        self.safety = safety;
+        self
     }
 
     /// Replaces the state (resuming a run, or `explain` replaying a
@@ -307,17 +329,30 @@ impl Controller {
         )?;
 
         let fence = self.limits.geofence.as_ref();
-        let (u, world) = match self.kind {
+        let (u, v_nom) = match self.kind {
             RobotKind::Uav => {
                 let u = saturate(terms.total, self.limits.max_accel);
                 let v = saturate(self.state.velocity_setpoint + u * dt, self.limits.max_speed);
-                (u, apply_geofence(v, &input.q, dt, fence))
+                (u, v)
             }
             RobotKind::Ugv => {
                 let v = saturate(terms.total, self.limits.max_speed);
-                let v = apply_geofence(v, &input.q, dt, fence);
                 (v, v)
             }
+        };
+        let own = safety::Own {
+            kind: self.kind,
+            q: input.q,
+            p: input.p,
+            obstacles: input.safety.obstacles.unwrap_or(input.obstacles),
+            fence,
+            max_speed: self.limits.max_speed,
+        };
+        let (v, safety) = safety::filter(&self.safety, &own, &input.safety, v_nom);
+        let world = apply_geofence(v, &input.q, dt, fence);
+        let u = match self.kind {
+            RobotKind::Uav => u,
+            RobotKind::Ugv => world,
         };
         self.state.law.integral = integral;
         self.state.velocity_setpoint = world;
@@ -329,6 +364,7 @@ impl Controller {
             terms,
             u,
             neighbours_used,
+            safety,
         })
     }
 
@@ -355,5 +391,10 @@ impl Controller {
     /// The limits.
     pub fn limits(&self) -> &Limits {
         &self.limits
+    }
+
+    /// The safety filter's settings.
+    pub fn safety(&self) -> &SafetyParams {
+        &self.safety
     }
 }

@@ -137,6 +137,7 @@ fn toml_example_matches_a_direct_library_call() {
                 obstacles: &obstacles,
                 goal: Some(&goal),
                 orientation: Some(&orientation),
+                safety: Default::default(),
             },
             0.02,
         )

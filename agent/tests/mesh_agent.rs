@@ -292,36 +292,67 @@ async fn near_queries_answer_only_within_range() {
     stop(tx, handle).await;
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn lockstep_tick_equals_a_direct_controller_step() {
-    let h = Harness::new("t-lock").await;
+/// How a lockstep tick is fed to the agent under test.
+struct LockstepCase {
+    fleet: &'static str,
+    /// The agent's failsafe and lockstep-wait bounds (wall seconds before
+    /// the fix; simulated time or log pacing after it).
+    bounds: &'static str,
+    /// A tick before the measured one whose roster leaves the agent out.
+    absent_tick_first: bool,
+    /// How long the neighbour's pose is held back after the clock.
+    pose_late_by: Duration,
+}
+
+/// One lockstep tick: the agent's command and telemetry for it equal a
+/// direct controller step on the same inputs. Returns the run report.
+async fn lockstep_tick_case(case: LockstepCase) -> RunReport {
+    let h = Harness::new(case.fleet).await;
     let me = id("uav1");
-    let toml = "id = \"uav1\"\nkind = \"uav\"\nfleet = \"t-lock\"\ntiming = \"lockstep\"\n\
-                neighbour_delay_ticks = 0\nlockstep_timeout_s = 10.0\n[limits]\nmax_speed = 1.0\n";
+    let toml = format!(
+        "id = \"uav1\"\nkind = \"uav\"\nfleet = \"{}\"\ntiming = \"lockstep\"\n\
+         neighbour_delay_ticks = 0\n{}\n[limits]\nmax_speed = 1.0\n",
+        case.fleet, case.bounds
+    );
     let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
     let (_ts, mut tel) = h.subscribe::<Telemetry>(h.keys.telemetry(&me)).await;
-    let (tx, handle) = h.start(toml);
+    let (tx, handle) = h.start(&toml);
     h.wait_alive(&me).await;
 
     let own_q = [0.0, 0.0, 1.0];
     let other_q = [0.3, 0.1, 1.0];
+    let clock = |tick: u64, roster: Vec<AgentId>| SimClock {
+        header: Header::new(id("simbridge"), tick + 1, Stamp::Tick(tick)),
+        tick,
+        dt_s: 0.02,
+        t_s: tick as f64 * 0.02,
+        roster,
+    };
+    let tick = u64::from(case.absent_tick_first);
+    if case.absent_tick_first {
+        // Tick 0 without uav1 in the roster: it must compute nothing.
+        h.put(
+            h.keys.robot_state(&me),
+            &state("uav1", 1, Stamp::Tick(0), own_q),
+        )
+        .await;
+        h.put(h.keys.sim_clock(), &clock(0, vec![id("uav2")])).await;
+    }
     h.put(
         h.keys.robot_state(&me),
-        &state("uav1", 1, Stamp::Tick(0), own_q),
+        &state("uav1", tick + 1, Stamp::Tick(tick), own_q),
     )
     .await;
-    let clock = SimClock {
-        header: Header::new(id("simbridge"), 1, Stamp::Tick(0)),
-        tick: 0,
-        dt_s: 0.02,
-        t_s: 0.0,
-        roster: vec![id("uav1"), id("uav2")],
-    };
-    h.put(h.keys.sim_clock(), &clock).await;
-    // The fake neighbour's pose of tick 0 arrives after the clock: the
-    // agent must wait for it.
+    h.put(
+        h.keys.sim_clock(),
+        &clock(tick, vec![id("uav1"), id("uav2")]),
+    )
+    .await;
+    // The fake neighbour's pose of the tick arrives after the clock: the
+    // agent must wait for it, however long it takes.
+    tokio::time::sleep(case.pose_late_by).await;
     let pose = Pose {
-        header: Header::new(id("uav2"), 1, Stamp::Tick(0)),
+        header: Header::new(id("uav2"), 1, Stamp::Tick(tick)),
         kind: RobotKind::Uav,
         q: other_q,
         p: [0.1, 0.0, 0.0],
@@ -329,16 +360,16 @@ async fn lockstep_tick_equals_a_direct_controller_step() {
     };
     h.put(h.keys.pose(&id("uav2")), &pose).await;
 
-    let cmd = until(&mut cmds, "the command of tick 0", |c| {
-        c.tick == 0 && c.mode == CmdMode::Track
-    })
-    .await;
-    let t = until(&mut tel, "telemetry of tick 0", |t| {
-        t.header.stamp == Stamp::Tick(0)
+    // Commands come in order: the first is this tick's, in Track.
+    let cmd = until(&mut cmds, "the first command", |_| true).await;
+    assert_eq!(cmd.tick, tick, "first command: {cmd:?}");
+    assert_eq!(cmd.mode, CmdMode::Track, "{cmd:?}");
+    let t = until(&mut tel, "telemetry of the tick", |t| {
+        t.header.stamp == Stamp::Tick(tick)
     })
     .await;
 
-    let config = AgentConfig::from_toml(toml).unwrap();
+    let config = AgentConfig::from_toml(&toml).unwrap();
     let mut controller = config.controller().unwrap();
     let neighbours = [Neighbour {
         id: "uav2".into(),
@@ -356,6 +387,7 @@ async fn lockstep_tick_equals_a_direct_controller_step() {
                 obstacles: &[],
                 goal: None,
                 orientation: None,
+                safety: Default::default(),
             },
             0.02,
         )
@@ -371,6 +403,156 @@ async fn lockstep_tick_equals_a_direct_controller_step() {
     assert_eq!(t.neighbours, vec![id("uav2")]);
 
     let report = stop(tx, handle).await;
+    assert_eq!(report.steps, 1, "{report:?}");
+    report
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_tick_equals_a_direct_controller_step() {
+    let report = lockstep_tick_case(LockstepCase {
+        fleet: "t-lock",
+        bounds: "lockstep_timeout_s = 10.0",
+        absent_tick_first: false,
+        pose_late_by: Duration::ZERO,
+    })
+    .await;
     assert_eq!(report.lockstep_timeouts, 0);
-    assert_eq!(report.steps, 1);
+}
+
+/// A lockstep tick whose neighbour pose comes far later (on the wall
+/// clock) than the failsafe's hold bound and the lockstep wait bound
+/// computes exactly what a prompt one does: the own state of tick t is
+/// fresh at tick t, and the tick waits for its pose instead of going on
+/// without it. (Before, the agent held its robot, or stepped without the
+/// neighbour, whenever the machine was slower than those bounds.) The tick
+/// before, whose roster leaves the agent out, computes nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_lockstep_tick_computes_what_a_fast_one_does() {
+    let report = lockstep_tick_case(LockstepCase {
+        fleet: "t-slow",
+        bounds:
+            "lockstep_timeout_s = 0.2\nhold_after_s = 0.2\nstop_after_s = 0.3\nstaleness_s = 0.1",
+        absent_tick_first: true,
+        pose_late_by: Duration::from_millis(1000),
+    })
+    .await;
+    assert!(
+        report.lockstep_timeouts >= 1,
+        "the wait outlasted lockstep_timeout_s and said so: {report:?}"
+    );
+}
+
+fn unix_nanos() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        .unwrap_or(0)
+}
+
+fn world_x(c: &RobotCmd) -> f64 {
+    match c.setpoint {
+        Setpoint::Velocity { world, .. } => world[0],
+        Setpoint::WheelSpeeds { .. } => f64::NAN,
+    }
+}
+
+/// A neighbour that falls silent stays an obstacle for the safety filter
+/// until the bound for gone: uav1 is pulled by its goal towards uav2,
+/// 0.45 m ahead. While uav2 is heard the filter holds uav1 to the
+/// reciprocal barrier rate; when uav2 goes quiet (its agent died, its
+/// link broke) uav1 backs away from where uav2 was, and only after
+/// `gone_after_s` (2 s) since the last pose does it fly on.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_neighbour_stays_an_obstacle_until_it_is_gone() {
+    let h = Arc::new(Harness::new("t-lost").await);
+    let me = id("uav1");
+    let (_cs, mut cmds) = h.subscribe::<RobotCmd>(h.keys.robot_cmd(&me)).await;
+    let (tx, handle) = h.start(&realtime_toml("uav1", "t-lost"));
+    h.wait_alive(&me).await;
+    let feeding = Arc::new(AtomicBool::new(true));
+    let feed = feeder(h.clone(), "uav1", feeding.clone());
+    until(&mut cmds, "a first command", |_| true).await;
+    let goal = flockmesh_schemas::Goal {
+        header: Header::new(id("mission"), 1, Stamp::UnixNanos(1)),
+        q_r: [3.0, 0.0, 1.0],
+        p_r: [0.0; 3],
+        waypoints: Vec::new(),
+        orientation: None,
+    };
+    h.put(h.keys.goal(), &goal).await;
+
+    // uav2 talks every 20 ms for 1.5 s, stamped now.
+    let other = id("uav2");
+    let pose = |seq| Pose {
+        header: Header::new(other.clone(), seq, Stamp::UnixNanos(unix_nanos())),
+        kind: RobotKind::Uav,
+        q: [0.45, 0.0, 1.0],
+        p: [0.0; 3],
+        yaw_rad: 0.0,
+    };
+    // Reciprocal barrier, heard: v_x <= (κ/2)·h, h = 0.45 − 0.15 − 0.05 −
+    // 1 m/s·age; lost: uav2's band (0.5 m) covers uav1, so v_x <= 0: uav1
+    // may not close in, and since the certain part (0.45 − 0.2) holds it
+    // is not shoved back either.
+    let heard_bound = 1.5 * (0.45 - 0.2) + 1e-9;
+    let mut seq = 0;
+    let mut tracked = Vec::new();
+    let talking = tokio::time::Instant::now();
+    while talking.elapsed() < Duration::from_millis(1500) {
+        seq += 1;
+        h.put(h.keys.pose(&other), &pose(seq)).await;
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        while let Ok(c) = cmds.try_recv() {
+            if c.mode == CmdMode::Track {
+                tracked.push(world_x(&c));
+            }
+        }
+    }
+    let silent_from = std::time::Instant::now();
+    assert!(
+        tracked.len() > 10,
+        "few Track commands while heard: {tracked:?}"
+    );
+    assert!(
+        tracked.iter().all(|&x| x <= heard_bound),
+        "heard: a command broke the barrier ({heard_bound}): {tracked:?}"
+    );
+
+    // Silent: uav1 never lets go before gone; once uav2 is lost it holds
+    // (no approach, no shove). That it flies on afterwards shows the
+    // goal's pull throughout.
+    let mut held = false;
+    let mut lowest = f64::INFINITY;
+    let released = tokio::time::timeout(WAIT, async {
+        loop {
+            let c = cmds.recv().await.expect("commands");
+            if c.mode != CmdMode::Track {
+                continue;
+            }
+            let x = world_x(&c);
+            if x > heard_bound {
+                return (x, silent_from.elapsed());
+            }
+            lowest = lowest.min(x);
+            if x.abs() < 1e-6 {
+                held = true;
+            }
+        }
+    })
+    .await
+    .expect("uav1 flies on once uav2 is gone");
+    assert!(held, "uav1 never held still near the lost uav2");
+    assert!(
+        lowest > -1e-6,
+        "uav1 was shoved back ({lowest} m/s) although the certain part of the barrier held"
+    );
+    assert!(
+        released.1 >= Duration::from_secs(2),
+        "uav1 flew on {:?} after uav2's last pose (v_x {}), before the 2 s bound",
+        released.1,
+        released.0
+    );
+
+    feed.abort();
+    stop(tx, handle).await;
 }

@@ -98,6 +98,10 @@ fn errors_name_the_field_and_the_value() {
         err("id = \"u\"\nkind = \"uav\"\nhold_after_s = 1.0\nstop_after_s = 0.5\n"),
         "stop_after_s = 0.5: must be >= hold_after_s"
     );
+    assert_eq!(
+        err("id = \"u\"\nkind = \"uav\"\nstaleness_s = 1.0\ngone_after_s = 0.5\n"),
+        "gone_after_s = 0.5: must be >= staleness_s"
+    );
     assert!(err("id = \"u\"\nkind = \"ugv\"\n").starts_with("ugv is required"));
     assert_eq!(
         err("id = \"u\"\nkind = \"uav\"\n[formation]\nkind = \"ring\"\n"),

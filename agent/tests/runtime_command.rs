@@ -15,6 +15,7 @@ fn step_out(world: [f64; 3], body: [f64; 3]) -> StepOutput {
         terms: Terms::default(),
         u: Vec3::new(0.1, 0.0, 0.0),
         neighbours_used: vec!["b".into()],
+        safety: Default::default(),
     }
 }
 

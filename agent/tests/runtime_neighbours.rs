@@ -1,9 +1,11 @@
-//! The neighbour table: sequence ordering, staleness, range and kind
-//! filters, sorted output, capacity, `near` queries.
+//! The neighbour table: sequence ordering, staleness, lost and gone
+//! entries, range and kind filters, sorted output, capacity, `near`
+//! queries.
 
 use flockmesh_agent::law::{Neighbour, Vec3};
 use flockmesh_agent::runtime::neighbours::{
-    KindFilter, Near, NeighbourConfig, NeighbourError, NeighbourTable, PoseSample, Upsert,
+    KindFilter, Near, NeighbourConfig, NeighbourEntry, NeighbourError, NeighbourTable, PoseSample,
+    Upsert,
 };
 use flockmesh_agent::step::RobotKind;
 use flockmesh_schemas::Stamp;
@@ -35,6 +37,17 @@ fn table() -> NeighbourTable {
 
 fn ids(ns: &[Neighbour]) -> Vec<&str> {
     ns.iter().map(|n| &*n.id).collect()
+}
+
+fn ids_of(es: &[&NeighbourEntry]) -> Vec<String> {
+    es.iter().map(|e| e.id.clone()).collect()
+}
+
+fn fresh_ages(t: &NeighbourTable, now: Duration) -> Vec<(String, Duration)> {
+    t.fresh(now)
+        .into_iter()
+        .map(|(e, age)| (e.id.clone(), age))
+        .collect()
 }
 
 #[test]
@@ -71,15 +84,33 @@ fn newer_seq_replaces_older_or_equal_is_ignored() {
 }
 
 #[test]
-fn remove_forgets_the_seq_so_a_restarted_sender_is_accepted() {
+fn a_sender_that_left_is_lost_at_once_and_accepted_again_from_seq_zero() {
     let mut t = table();
     t.upsert("a", uav(100, [1.0, 0.0, 0.0]), ms(0)).unwrap();
-    assert!(t.remove("a"));
-    assert!(!t.remove("a"));
+    assert!(t.left("a"));
+    assert!(!t.left("a"));
+    assert!(!t.left("nobody"));
+    // The law forgets it at once; the filter keeps it where it was.
+    assert!(t
+        .candidates(Vec3::zeros(), 10.0, KindFilter::Any, ms(1))
+        .is_empty());
+    assert_eq!(ids_of(&t.lost(ms(1))), ["a"]);
+    assert_eq!(t.lost(ms(1))[0].pose.q, Vec3::new(1.0, 0.0, 0.0));
+    // A restart counts its seq from 0 again.
     assert_eq!(
         t.upsert("a", uav(0, [1.5, 0.0, 0.0]), ms(5)),
-        Ok(Upsert::Inserted { evicted: vec![] })
+        Ok(Upsert::Updated)
     );
+    assert!(t.lost(ms(6)).is_empty());
+    assert_eq!(
+        ids(&t.candidates(Vec3::zeros(), 10.0, KindFilter::Any, ms(6))),
+        ["a"]
+    );
+    // Back to the ordering rule once it has been heard again.
+    assert!(matches!(
+        t.upsert("a", uav(0, [2.0, 0.0, 0.0]), ms(7)),
+        Ok(Upsert::Ignored { .. })
+    ));
 }
 
 #[test]
@@ -96,12 +127,37 @@ fn entries_go_stale_exactly_at_the_bound() {
     assert_eq!(fresh(&t, Duration::from_micros(1_499_999)), ["a", "b"]);
     assert_eq!(fresh(&t, ms(1_500)), ["b"]);
     assert_eq!(fresh(&t, ms(1_700)), Vec::<String>::new());
+    assert!(t.lost(Duration::from_micros(1_499_999)).is_empty());
+    assert_eq!(ids_of(&t.lost(ms(1_500))), ["a"]);
+    assert_eq!(ids_of(&t.lost(ms(1_700))), ["a", "b"]);
 
-    assert_eq!(t.prune(ms(1_499)), Vec::<String>::new());
-    assert_eq!(t.prune(ms(1_500)), ["a"]);
+    // Stale is not gone: entries are dropped at gone_after (2 s).
+    assert_eq!(t.prune(ms(1_500)), Vec::<String>::new());
+    assert_eq!(
+        t.prune(Duration::from_micros(2_999_999)),
+        Vec::<String>::new()
+    );
+    assert_eq!(t.prune(ms(3_000)), ["a"]);
     assert_eq!(t.len(), 1);
-    assert_eq!(t.prune(ms(1_700)), ["b"]);
+    assert_eq!(t.prune(ms(3_200)), ["b"]);
     assert!(t.is_empty());
+}
+
+#[test]
+fn gone_after_below_staleness_is_refused() {
+    let err = NeighbourTable::new(
+        "me",
+        NeighbourConfig {
+            staleness: ms(500),
+            gone_after: ms(400),
+            ..NeighbourConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        "neighbours.gone_after = 400ms is invalid: must be >= neighbours.staleness"
+    );
 }
 
 #[test]
@@ -171,6 +227,7 @@ fn a_full_table_evicts_stale_entries_then_refuses_newcomers() {
     let config = NeighbourConfig {
         staleness: ms(500),
         capacity: 2,
+        ..NeighbourConfig::default()
     };
     let mut t = NeighbourTable::new("me", config).unwrap();
     t.upsert("a", uav(1, [0.0; 3]), ms(0)).unwrap();
@@ -195,9 +252,18 @@ fn a_full_table_evicts_stale_entries_then_refuses_newcomers() {
             evicted: vec!["a".into()]
         })
     );
+    assert_eq!(ids_of(&t.lost(ms(600))), Vec::<String>::new());
     assert_eq!(
-        t.ages(ms(600)),
+        fresh_ages(&t, ms(600)),
         [("b".to_owned(), ms(150)), ("c".to_owned(), ms(100))]
+    );
+    // A sender that left makes room too.
+    assert!(t.left("b"));
+    assert_eq!(
+        t.upsert("d", uav(1, [0.0; 3]), ms(610)),
+        Ok(Upsert::Inserted {
+            evicted: vec!["b".into()]
+        })
     );
     assert_eq!(
         NeighbourError::Full {
@@ -232,16 +298,16 @@ fn near_answers_fresh_agents_with_their_age() {
             },
         ]
     );
-    // `ages` lists stale entries too.
+    // `fresh` lists the fresh entries of any range, `lost` the rest.
     assert_eq!(
-        t.ages(ms(500)),
+        fresh_ages(&t, ms(500)),
         [
             ("a".to_owned(), ms(200)),
             ("b".to_owned(), ms(400)),
             ("far".to_owned(), ms(200)),
-            ("z".to_owned(), ms(500)),
         ]
     );
+    assert_eq!(ids_of(&t.lost(ms(500))), ["z"]);
 }
 
 proptest! {
@@ -253,7 +319,7 @@ proptest! {
         samples in prop::collection::vec(
             (0usize..12, 0u64..50, -3.0f64..3.0, -3.0f64..3.0), 1..150)
     ) {
-        let config = NeighbourConfig { staleness: ms(500), capacity: 8 };
+        let config = NeighbourConfig { staleness: ms(500), capacity: 8, ..NeighbourConfig::default() };
         let mut t = NeighbourTable::new("me", config).unwrap();
         let mut best = std::collections::BTreeMap::new();
         for (k, seq, x, y) in &samples {

@@ -46,6 +46,7 @@ fn input<'a>(ns: &'a [Neighbour], obs: &'a [Obstacle], goal: &'a Goal) -> StepIn
         obstacles: obs,
         goal: Some(goal),
         orientation: None,
+        safety: Default::default(),
     }
 }
 
@@ -79,6 +80,7 @@ fn body_frame_rotation() {
                 obstacles: &[],
                 goal: Some(&goal),
                 orientation: None,
+                safety: Default::default(),
             },
             0.02,
         )
@@ -179,6 +181,7 @@ fn uav_integrates_and_saturates() {
         obstacles: &[],
         goal: Some(&goal),
         orientation: None,
+        safety: Default::default(),
     };
     // total = −0.25·(10, 0, 0) = (−2.5, 0, 0) → saturated to (−1, 0, 0);
     // v = (0, 0.1, 0) + (−1, 0, 0)·0.1 = (−0.1, 0.1, 0), within 0.3.
@@ -211,7 +214,10 @@ fn geofence_zeroes_outward_components() {
             max: Vec3::new(1.0, 1.0, 2.0),
         }),
     };
-    let mut c = Controller::new(RobotKind::Ugv, Gains::default(), Formation::Lattice, limits);
+    // The clamp itself, without the safety filter (which brakes towards a
+    // fence face before the clamp is needed).
+    let mut c = Controller::new(RobotKind::Ugv, Gains::default(), Formation::Lattice, limits)
+        .with_safety(flockmesh_agent::safety::SafetyParams::off(RobotKind::Ugv));
     let goal = Goal {
         q_r: Vec3::new(5.0, 5.0, 0.0),
         p_r: Vec3::zeros(),
@@ -227,6 +233,7 @@ fn geofence_zeroes_outward_components() {
         obstacles: &[],
         goal: Some(&goal),
         orientation: None,
+        safety: Default::default(),
     };
     let out = c.step(&at_edge, 0.02).unwrap();
     assert_eq!(out.command.world_velocity.x, 0.0);
@@ -453,6 +460,7 @@ fn adaptive_gain_by_hand() {
         obstacles: &wall,
         goal: None,
         orientation: None,
+        safety: Default::default(),
     };
     let (out, rep) = c.step_with_report(&inp, 0.02).unwrap();
     assert_relative_eq!(rep.c1_alpha_effective, 0.162_450_479, epsilon = 1e-9);
@@ -487,6 +495,7 @@ proptest! {
         let out = c.step(&StepInput {
             id: "a", q: Vec3::zeros(), p: Vec3::zeros(), yaw_rad: 0.3,
             neighbours: &[], obstacles: &[], goal: Some(&goal), orientation: None,
+            safety: Default::default(),
         }, 0.02).map_err(|e| TestCaseError::fail(e.to_string()))?;
         let total = out.terms.total;
         prop_assert!(out.u.norm() <= max_accel + 1e-12);

@@ -32,7 +32,7 @@ fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
 enum Seen {
     Candidate(String, bool),
     Assignment(Assignment),
-    Telemetry(Telemetry),
+    Telemetry(Box<Telemetry>),
     Pose(String, Pose),
 }
 
@@ -85,7 +85,7 @@ async fn subscribe(
             .declare_subscriber(keys.all_telemetry())
             .callback(move |s| {
                 if let Ok(m) = decode::<Telemetry>(&s.payload().to_bytes()) {
-                    let _ = t.send(Seen::Telemetry(m));
+                    let _ = t.send(Seen::Telemetry(Box::new(m)));
                 }
             })
             .await
@@ -135,7 +135,7 @@ impl Observed {
             }
             Seen::Telemetry(t) => {
                 self.telemetry
-                    .insert(t.header.sender.as_str().to_owned(), t);
+                    .insert(t.header.sender.as_str().to_owned(), *t);
             }
             Seen::Pose(..) => {}
         }

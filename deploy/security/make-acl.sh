@@ -19,7 +19,7 @@ if [ $# -lt 2 ]; then
   exit 2
 fi
 fleet=$1; shift
-p="flockmesh/v2/$fleet"
+p="flockmesh/v3/$fleet"
 ids=()
 for id in "$@"; do [ "$id" = mission ] || ids+=("$id"); done
 

@@ -35,7 +35,7 @@
 //!     yaw_rad: 1.5,
 //! };
 //! let bytes = encode(&pose)?;
-//! assert_eq!(keys.pose(&me), "flockmesh/v2/lund/pose/uav-1");
+//! assert_eq!(keys.pose(&me), "flockmesh/v3/lund/pose/uav-1");
 //! assert_eq!(decode::<Pose>(&bytes)?, pose);
 //!
 //! // A NaN never reaches the wire, and the error names the field.

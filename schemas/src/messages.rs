@@ -293,6 +293,12 @@ pub struct Telemetry {
     pub total: [f64; 3],
     /// The output after limits (saturation, geofence).
     pub u: [f64; 3],
+    /// The safety filter's correction of the velocity setpoint (m/s):
+    /// what it changed of the law's command; zero when it did not act.
+    pub safe: [f64; 3],
+    /// The safety filter found no command meeting every constraint and
+    /// braked the robot.
+    pub safety_infeasible: bool,
     /// The neighbours used this step, at most
     /// [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS).
     #[serde(deserialize_with = "bounded::neighbours")]
@@ -507,6 +513,7 @@ message!(Telemetry, |m, path| {
             ("delta", &m.delta),
             ("total", &m.total),
             ("u", &m.u),
+            ("safe", &m.safe),
         ],
     )?;
     max_len(

@@ -149,7 +149,9 @@ struct RunArgs {
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     ready_timeout: f64,
     /// Mesh: Zenoh link lease (ms) for the simbridge and its agents: how
-    /// long a paused agent stays "alive" [default: the field config's 1000].
+    /// long a paused agent stays "alive" [default: realtime the field
+    /// config's 1000; lockstep 30000, where a fault, not a lease, takes an
+    /// agent off the roster].
     #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
     lease_ms: Option<u64>,
     /// Mesh realtime: sharded pose keys with cells this wide (m, at least
@@ -157,8 +159,10 @@ struct RunArgs {
     /// cells around it instead of every pose [default: the flat layout].
     #[arg(long, value_name = "M")]
     pose_cell_m: Option<f64>,
-    /// Mesh lockstep: seconds to wait for one tick's commands.
-    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    /// Mesh lockstep: seconds a tick may go without progress (no pose and
+    /// no command of the tick arriving) before the run fails with an error
+    /// naming whom it waited for. It never changes what a tick computes.
+    #[arg(long, value_name = "S", default_value_t = 30.0)]
     tick_timeout: f64,
     /// Run folder [default: runs/<name>-<seed>/ under the current directory].
     #[arg(long)]
@@ -172,6 +176,10 @@ struct RunArgs {
     /// Do not render plots.
     #[arg(long)]
     no_plots: bool,
+    /// Fly the bare law: the safety filter off for every robot (overrides
+    /// the scenario's [safety] enabled). Robots may then collide.
+    #[arg(long)]
+    no_safety: bool,
     /// Write into a non-empty run folder (the run's own files are replaced).
     #[arg(long)]
     force: bool,
@@ -362,6 +370,9 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     if let Some(seed) = args.seed {
         scenario = scenario.with_seed(seed);
     }
+    if args.no_safety {
+        scenario = scenario.with_safety_enabled(false);
+    }
     if let Some(duration) = args.duration {
         scenario = scenario.with_duration(duration)?;
     }
@@ -406,9 +417,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             mesh.ready_timeout = seconds("ready-timeout", args.ready_timeout)?;
             mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
             mesh.pose_cell_m = args.pose_cell_m;
-            if let Some(ms) = args.lease_ms {
-                mesh.lease_ms = ms;
-            }
+            mesh.lease_ms = args.lease_ms;
             run_mesh(&scenario, &mesh)
                 .with_context(|| format!("mesh run of {} failed", args.scenario.display()))?
         }

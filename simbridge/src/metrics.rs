@@ -77,6 +77,8 @@ pub struct Metrics {
     pub ugvs: Vec<UgvMetrics>,
     /// Clustering statistics (fleets with UGVs).
     pub clusters: Option<ClusterMetrics>,
+    /// What the safety filter did, and the closest pair of each kind.
+    pub safety: SafetyMetrics,
     /// The `[expect]` checks, in the order of the contract.
     pub checks: Vec<Check>,
     /// Whether every check passed (true with no checks).
@@ -157,6 +159,29 @@ pub struct ObstacleDistance {
     pub clearance_m: f64,
     /// When it happened (s).
     pub t_s: f64,
+}
+
+/// The safety filter over the run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct SafetyMetrics {
+    /// Whether the filter was on (UAVs, UGVs).
+    pub enabled: [bool; 2],
+    /// Ticks in which the filter changed some robot's command.
+    pub ticks_active: u64,
+    /// Agent-ticks in which it did.
+    pub agent_ticks_active: u64,
+    /// The largest correction ‖v_safe − v_nominal‖ (m/s), with who and when.
+    pub largest_correction_m_s: f64,
+    /// The agent of the largest correction.
+    pub largest_correction_agent: Option<String>,
+    /// When (s).
+    pub largest_correction_t_s: Option<f64>,
+    /// Agent-ticks in which no command met every constraint (braked).
+    pub infeasible_ticks: u64,
+    /// Closest pair of UAVs (true centres).
+    pub closest_uav_pair: Option<InterAgentMetrics>,
+    /// Closest pair of UGVs.
+    pub closest_ugv_pair: Option<InterAgentMetrics>,
 }
 
 /// Closest approach between two agents.
@@ -351,6 +376,17 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
     let n_obs = scenario.obstacles().len();
     let mut obstacle_min: Vec<(f64, f64)> = vec![(f64::INFINITY, 0.0); uavs.len() * n_obs];
     let mut closest: Option<(f64, usize, usize, f64)> = None;
+    let ugvs_all: Vec<usize> = (0..run.agents.len())
+        .filter(|&i| run.agents[i].kind == AgentKind::Ugv)
+        .collect();
+    let mut safety = SafetyMetrics {
+        enabled: [
+            scenario.safety(AgentKind::Uav).enabled,
+            scenario.safety(AgentKind::Ugv).enabled,
+        ],
+        ..SafetyMetrics::default()
+    };
+    let mut closest_kind: [Option<(f64, usize, usize, f64)>; 2] = [None, None];
     let mut formation_final = (0, None, None, 0.0);
     let mut energy_max = 0.0f64;
     let mut cluster_updates = 0u64;
@@ -402,6 +438,32 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
         if let Some((d, i, j)) = pair {
             if closest.is_none_or(|(b, ..)| d < b) {
                 closest = Some((d, i, j, rec.t));
+            }
+        }
+
+        let mut any_active = false;
+        for (i, a) in rec.agents.iter().enumerate() {
+            let c = a.safe.norm();
+            if c > 0.0 {
+                any_active = true;
+                safety.agent_ticks_active += 1;
+            }
+            if a.infeasible {
+                safety.infeasible_ticks += 1;
+            }
+            if c > safety.largest_correction_m_s {
+                safety.largest_correction_m_s = c;
+                safety.largest_correction_agent = Some(run.agents[i].id.clone());
+                safety.largest_correction_t_s = Some(rec.t);
+            }
+        }
+        safety.ticks_active += u64::from(any_active);
+        for (slot, members) in closest_kind.iter_mut().zip([&uavs, &ugvs_all]) {
+            let q: Vec<Vec3> = members.iter().map(|&i| rec.agents[i].q).collect();
+            if let Some((d, a, b)) = min_pair(&q, scenario.gains_uav().d.max(1e-3)) {
+                if slot.is_none_or(|(best, ..)| d < best) {
+                    *slot = Some((d, members[a], members[b], rec.t));
+                }
             }
         }
 
@@ -484,11 +546,14 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
         }
     });
 
-    let inter_agent = closest.map(|(d, i, j, t_s)| InterAgentMetrics {
+    let pair_of = |(d, i, j, t_s): (f64, usize, usize, f64)| InterAgentMetrics {
         min_distance_m: d,
         pair: [run.agents[i].id.clone(), run.agents[j].id.clone()],
         t_s,
-    });
+    };
+    let inter_agent = closest.map(pair_of);
+    safety.closest_uav_pair = closest_kind[0].map(pair_of);
+    safety.closest_ugv_pair = closest_kind[1].map(pair_of);
 
     let half = run.ticks.len() / 2;
     let ugv_metrics: Vec<UgvMetrics> = ugvs
@@ -536,6 +601,7 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
         inter_agent,
         ugvs: ugv_metrics,
         clusters,
+        safety,
         checks: Vec::new(),
         all_checks_passed: true,
         series,

@@ -22,9 +22,10 @@ use crate::metrics::{self, Metrics};
 use crate::runner::{simulate, RunError};
 use crate::scenario::{Scenario, ScenarioError};
 
-/// Centres closer than this count as a collision (a Crazyflie 2.x is
-/// 92 mm across its rotors).
-pub const COLLISION_M: f64 = 0.1;
+/// Two robots of a kind whose centres come closer than this collide: the
+/// safety layer's default separation (a Crazyflie 2.x is 92 mm across its
+/// rotors; docs/safety.md).
+pub const COLLISION_M: f64 = 0.15;
 
 /// One cell of the sweep.
 #[derive(Clone, Debug)]
@@ -161,14 +162,14 @@ fn mm(x: Option<f64>) -> String {
 }
 
 /// The sweep as a Markdown table: formation error (final mean), goal error
-/// (final), minimum inter-agent distance and whether it is a collision
-/// (below [`COLLISION_M`]), UGV station error (worst final), the failover
+/// (final), the closest pair of robots of a kind (UAV–UAV or UGV–UGV) and
+/// whether it is a collision (below [`COLLISION_M`]), UGV station error (worst final), the failover
 /// times (when any cell has some), and whether the scenario's checks
 /// passed.
 pub fn table(cells: &[Cell]) -> String {
     let with_failover = cells.iter().any(|c| !c.failovers_s.is_empty());
     let mut s = String::from(
-        "| delay (ms) | loss | formation error (mm) | goal error (mm) | min distance (mm) | collision | worst UGV error (mm) |",
+        "| delay (ms) | loss | formation error (mm) | goal error (mm) | closest pair (mm) | collision | worst UGV error (mm) |",
     );
     s.push_str(if with_failover {
         " failover (s) | checks |\n|---|---|---|---|---|---|---|---|---|\n"
@@ -184,7 +185,11 @@ pub fn table(cells: &[Cell]) -> String {
             .fold(None, |acc: Option<f64>, e| {
                 Some(acc.map_or(e, |a| a.max(e)))
             });
-        let min_d = m.inter_agent.as_ref().map(|i| i.min_distance_m);
+        let min_d = [&m.safety.closest_uav_pair, &m.safety.closest_ugv_pair]
+            .into_iter()
+            .flatten()
+            .map(|p| p.min_distance_m)
+            .reduce(f64::min);
         s.push_str(&format!(
             "| {:.0} | {:.0} % | {} | {} | {} | {} | {} |",
             c.delay_ms,
@@ -379,6 +384,14 @@ mod tests {
             }),
             ugvs: Vec::new(),
             clusters: None,
+            safety: crate::metrics::SafetyMetrics {
+                closest_uav_pair: Some(crate::metrics::InterAgentMetrics {
+                    min_distance_m: 0.05,
+                    pair: ["a".into(), "b".into()],
+                    t_s: 0.0,
+                }),
+                ..Default::default()
+            },
             checks: Vec::new(),
             all_checks_passed: true,
             series: Default::default(),

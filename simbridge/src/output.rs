@@ -31,7 +31,7 @@ use crate::scenario::{ObstacleGeometry, Scenario, Vec3};
 /// Header of `trajectory.csv`, exactly as in the contract.
 pub const TRAJECTORY_HEADER: &str = "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,\
 grad_x,grad_y,grad_z,cons_x,cons_y,cons_z,int_x,int_y,int_z,beta_x,beta_y,beta_z,\
-gamma_x,gamma_y,gamma_z,delta_x,delta_y,delta_z,u_x,u_y,u_z,neighbours";
+gamma_x,gamma_y,gamma_z,delta_x,delta_y,delta_z,u_x,u_y,u_z,safe_x,safe_y,safe_z,neighbours";
 
 /// Header of `clusters.csv`.
 pub const CLUSTERS_HEADER: &str = "tick,t,ugv,cx,cy,cz,members";
@@ -115,6 +115,7 @@ pub fn write_trajectory_rows(
             &a.terms.gamma,
             &a.terms.delta,
             &a.u,
+            &a.safe,
         ] {
             write_vec(w, v)?;
         }

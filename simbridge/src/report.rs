@@ -54,6 +54,10 @@ pub const ORIENTATION_PNG: &str = "orientation.png";
 pub const OBSTACLES_PNG: &str = "obstacle_distances.png";
 /// File name of the UGV-to-cluster plot (scenarios with UGVs and `clusters.csv`).
 pub const UGV_CLUSTER_PNG: &str = "ugv_cluster.png";
+/// File name of the safety plot: the closest pair of each kind against the
+/// separation, and the filter's largest correction (runs whose
+/// `trajectory.csv` has the `safe_*` columns).
+pub const SAFETY_PNG: &str = "safety.png";
 
 /// Width in pixels of the legend panel on the right of every plot.
 const LEGEND_W: u32 = 230;
@@ -117,6 +121,15 @@ pub fn render(run_dir: &Path) -> Result<Vec<PathBuf>> {
         plot_ugv_cluster(&run, &path).with_context(|| format!("drawing {}", path.display()))?;
         written.push(path);
     }
+    if run
+        .agents
+        .iter()
+        .any(|a| a.safe.iter().any(Option::is_some))
+    {
+        let path = run_dir.join(SAFETY_PNG);
+        plot_safety(&run, &path).with_context(|| format!("drawing {}", path.display()))?;
+        written.push(path);
+    }
     Ok(written)
 }
 
@@ -156,6 +169,9 @@ struct AgentTrack {
     kind: Kind,
     q: Vec<Option<P3>>,
     p: Vec<Option<P3>>,
+    /// The safety filter's correction (m/s), where `trajectory.csv` has
+    /// `safe_*`.
+    safe: Vec<Option<P3>>,
 }
 
 #[derive(Debug)]
@@ -235,6 +251,9 @@ struct RunData {
     d_obs_uav: Option<f64>,
     d_ugv: Option<f64>,
     ugv_angle_deg: Option<f64>,
+    /// `[safety]` per kind: `(enabled, separation_m)`.
+    safety_uav: Option<(bool, f64)>,
+    safety_ugv: Option<(bool, f64)>,
 }
 
 impl RunData {
@@ -280,6 +299,13 @@ impl RunData {
                     .map(f64::to_degrees)
             });
 
+        let safety_of = |kind: &str| {
+            let enabled = lookup(&resolved, &["safety", kind, "enabled"])?.as_bool()?;
+            let sep = lookup(&resolved, &["safety", kind, "separation_m"])?.as_f64()?;
+            Some((enabled, sep))
+        };
+        let (safety_uav, safety_ugv) = (safety_of("uav"), safety_of("ugv"));
+
         let template = lookup(&resolved, &["formation"]).and_then(find_point_map);
         let mut desired = BTreeMap::new();
         let uavs: Vec<usize> = (0..agents.len())
@@ -310,6 +336,8 @@ impl RunData {
             d_obs_uav,
             d_ugv,
             ugv_angle_deg,
+            safety_uav,
+            safety_ugv,
         })
     }
 
@@ -553,7 +581,10 @@ fn read_trajectory(file: &Path) -> Result<(Vec<f64>, Vec<AgentTrack>)> {
     let mut times: Vec<f64> = Vec::new();
     let mut by_id: BTreeMap<String, usize> = BTreeMap::new();
     let mut agents: Vec<AgentTrack> = Vec::new();
-    let mut rows: Vec<(usize, usize, P3, P3)> = Vec::new();
+    let has_safe = ["safe_x", "safe_y", "safe_z"]
+        .iter()
+        .all(|c| cols.0.contains_key(*c));
+    let mut rows: Vec<(usize, usize, P3, P3, Option<P3>)> = Vec::new();
     for (n, rec) in rdr.records().enumerate() {
         let line = n as u64 + 2;
         let rec = rec.with_context(|| format!("{} line {line}", file.display()))?;
@@ -586,6 +617,7 @@ fn read_trajectory(file: &Path) -> Result<(Vec<f64>, Vec<AgentTrack>)> {
                     kind,
                     q: Vec::new(),
                     p: Vec::new(),
+                    safe: Vec::new(),
                 });
                 by_id.insert(id, agents.len() - 1);
                 agents.len() - 1
@@ -593,7 +625,12 @@ fn read_trajectory(file: &Path) -> Result<(Vec<f64>, Vec<AgentTrack>)> {
         };
         let q = cols.p3(&rec, ["x", "y", "z"], file, line)?;
         let p = cols.p3(&rec, ["vx", "vy", "vz"], file, line)?;
-        rows.push((k, a, q, p));
+        let safe = if has_safe {
+            Some(cols.p3(&rec, ["safe_x", "safe_y", "safe_z"], file, line)?)
+        } else {
+            None
+        };
+        rows.push((k, a, q, p, safe));
     }
     if agents.is_empty() {
         bail!("{}: no rows", file.display());
@@ -610,10 +647,12 @@ fn read_trajectory(file: &Path) -> Result<(Vec<f64>, Vec<AgentTrack>)> {
     for a in &mut agents {
         a.q = vec![None; sorted_t.len()];
         a.p = vec![None; sorted_t.len()];
+        a.safe = vec![None; sorted_t.len()];
     }
-    for (k, a, q, p) in rows {
+    for (k, a, q, p, safe) in rows {
         agents[a].q[rank[k]] = Some(q);
         agents[a].p[rank[k]] = Some(p);
+        agents[a].safe[rank[k]] = safe;
     }
     // Agent order: by id, as the writers order rows, so colours are stable.
     agents.sort_by(|a, b| a.id.cmp(&b.id));
@@ -1672,6 +1711,126 @@ fn plot_obstacles(run: &RunData, path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The closest centre distance among `points` (a sweep along x: near
+/// linear for a spread-out fleet); `None` with fewer than two.
+fn closest_pair(points: &mut [P3]) -> Option<f64> {
+    if points.len() < 2 {
+        return None;
+    }
+    points.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut best = f64::INFINITY;
+    for i in 0..points.len() {
+        for j in i + 1..points.len() {
+            if points[j][0] - points[i][0] >= best {
+                break;
+            }
+            best = best.min(norm(sub(points[i], points[j])));
+        }
+    }
+    Some(best)
+}
+
+/// When the safety filter acted: the closest pair of each kind against the
+/// separation (top) and the largest correction `‖v_safe − v_nominal‖` over
+/// the robots of each kind (bottom).
+fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
+    let root = new_root(path, SERIES_SIZE)?;
+    let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
+    let (top, bottom) = chart_area.split_vertically(SERIES_SIZE.1 / 2);
+    let t_max = run.duration();
+    let ticks: Vec<usize> = sampled(run.t.len(), MAX_POINTS).collect();
+    let kinds = [
+        ("UAV", run.uav_indices(), run.safety_uav, 0),
+        ("UGV", run.ugv_indices(), run.safety_ugv, 1),
+    ];
+    let mut pairs = Vec::new();
+    let mut corrections = Vec::new();
+    let mut references = Vec::new();
+    let mut enabled = Vec::new();
+    for (name, members, safety, c) in kinds {
+        if members.is_empty() {
+            continue;
+        }
+        if members.len() >= 2 {
+            let points = ticks
+                .iter()
+                .map(|&k| {
+                    let mut at: Vec<P3> =
+                        members.iter().filter_map(|&i| run.agents[i].q[k]).collect();
+                    (run.t[k], closest_pair(&mut at).unwrap_or(f64::NAN))
+                })
+                .collect();
+            pairs.push(Series {
+                label: format!("closest {name} pair"),
+                colour: PALETTE[c],
+                dashed: false,
+                points,
+            });
+            if let Some((_, sep)) = safety {
+                if !references
+                    .iter()
+                    .any(|r: &Series| (r.points[0].1 - sep).abs() < 1e-9)
+                {
+                    references.push(reference(
+                        format!("separation {sep:.2} m"),
+                        SAFETY,
+                        sep,
+                        t_max,
+                    ));
+                }
+            }
+        }
+        let points = ticks
+            .iter()
+            .map(|&k| {
+                let largest = members
+                    .iter()
+                    .filter_map(|&i| run.agents[i].safe[k])
+                    .map(norm)
+                    .fold(f64::NAN, f64::max);
+                (run.t[k], largest)
+            })
+            .collect();
+        corrections.push(Series {
+            label: format!("largest {name} correction"),
+            colour: PALETTE[c + 2],
+            dashed: false,
+            points,
+        });
+        if let Some((on, _)) = safety {
+            enabled.push(format!("{name} filter {}", if on { "on" } else { "off" }));
+        }
+    }
+    let state = if enabled.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", enabled.join(", "))
+    };
+    series_chart(
+        &top,
+        &format!("{}: safety{state}", run.name),
+        "distance (m)",
+        t_max,
+        &pairs,
+        &references,
+        Some(0.0),
+    )?;
+    series_chart(
+        &bottom,
+        "",
+        "correction (m/s)",
+        t_max,
+        &corrections,
+        &[],
+        Some(0.0),
+    )?;
+    let mut entries = legend_entries(&pairs, &references);
+    entries.extend(legend_entries(&corrections, &[]));
+    draw_legend(&root, &legend_area, "Safety filter", &entries)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
+
 fn plot_ugv_cluster(run: &RunData, path: &Path) -> Result<()> {
     let root = new_root(path, SERIES_SIZE)?;
     let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
@@ -1784,6 +1943,18 @@ mod tests {
         assert!((seg.0 .0 + 1.0).abs() < 1e-12 && (seg.0 .1 + 1.0).abs() < 1e-12);
         assert!((seg.1 .0 - 1.0).abs() < 1e-12 && (seg.1 .1 - 1.0).abs() < 1e-12);
         assert!(clip_line((0.0, 5.0), (1.0, 0.0), (-1.0, 1.0), (-1.0, 1.0)).is_none());
+    }
+
+    #[test]
+    fn closest_pair_sweeps_to_the_true_minimum() {
+        let mut pts = vec![
+            [0.0, 0.0, 0.0],
+            [5.0, 0.0, 0.0],
+            [0.1, 3.0, 0.0],
+            [5.0, 0.3, 0.4],
+        ];
+        assert_eq!(closest_pair(&mut pts), Some(0.5));
+        assert_eq!(closest_pair(&mut [[1.0, 2.0, 3.0]]), None);
     }
 
     #[test]

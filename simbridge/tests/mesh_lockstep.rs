@@ -215,7 +215,6 @@ fn kill_and_restart_leave_and_rejoin_the_roster() {
         .arg("run")
         .arg(&file)
         .args(["--mode", "lockstep", "--no-plots", "--duration", "4"])
-        .args(["--tick-timeout", "1"])
         .arg("--out")
         .arg(&out)
         .arg("--agent-bin")

@@ -26,6 +26,8 @@ fn agent(q: Vec3, p: Vec3) -> AgentRecord {
         u: Vec3::zeros(),
         world_velocity: Vec3::zeros(),
         neighbours: Vec::new(),
+        safe: Vec3::zeros(),
+        infeasible: false,
     }
 }
 

@@ -1,6 +1,8 @@
 //! The delay/loss study (docs/network-effects.md): the baseline row is the
 //! plain run, the sweep is deterministic, and each effect goes the way the
-//! doc says.
+//! doc says. That doc's tables are the bare law (`[safety] enabled =
+//! false`); with the safety filter on the same cells do not collide
+//! (docs/safety.md).
 
 use flockmesh_simbridge::metrics;
 use flockmesh_simbridge::network_effects::sweep;
@@ -13,9 +15,14 @@ fn text(name: &str) -> String {
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
+/// The file with the safety filter off: the bare law the doc measures.
+fn bare(name: &str) -> String {
+    text(name) + "\n[safety]\nenabled = false\n"
+}
+
 #[test]
 fn the_zero_row_is_the_plain_run_and_delay_slows_arrival() {
-    let t = text("6.1.3-formation-flocking.toml");
+    let t = bare("6.1.3-formation-flocking.toml");
     let cells = sweep(&t, "6.1.3", &[0.0, 200.0], &[0.0, 0.3]).unwrap();
     assert_eq!(cells.len(), 4);
     // 6.1.3 has no delay of its own: the (0 ms, 0 %) cell is the file's run.
@@ -62,16 +69,38 @@ fn a_delay_that_is_not_whole_ticks_is_refused() {
 
 #[test]
 fn the_three_dimensional_groups_collapse_under_one_tick_of_delay() {
-    let t = text("coord-3ugv-12uav.toml");
-    let cells = sweep(&t, "coord", &[0.0, 20.0], &[0.0]).unwrap();
-    let min = |i: usize| {
+    let closest = |cells: &[flockmesh_simbridge::network_effects::Cell], i: usize| {
         cells[i]
             .metrics
-            .inter_agent
+            .safety
+            .closest_uav_pair
             .as_ref()
             .unwrap()
             .min_distance_m
     };
-    assert!(min(0) > 0.3, "baseline min distance {}", min(0));
-    assert!(min(1) < 0.05, "with 20 ms: min distance {}", min(1));
+    let cells = sweep(
+        &bare("coord-3ugv-12uav.toml"),
+        "coord",
+        &[0.0, 20.0],
+        &[0.0],
+    )
+    .unwrap();
+    assert!(closest(&cells, 0) > 0.3, "baseline {}", closest(&cells, 0));
+    assert!(
+        closest(&cells, 1) < 0.05,
+        "bare, 20 ms: {}",
+        closest(&cells, 1)
+    );
+    // The same cells with the safety filter (the default): no collision.
+    let text = text("coord-3ugv-12uav.toml");
+    let safe = sweep(&text, "coord", &[20.0, 200.0], &[0.0, 0.3]).unwrap();
+    for (i, c) in safe.iter().enumerate() {
+        assert!(
+            closest(&safe, i) >= 0.15,
+            "filtered, {} ms {}: closest pair {}",
+            c.delay_ms,
+            c.loss,
+            closest(&safe, i)
+        );
+    }
 }

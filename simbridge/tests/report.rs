@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use flockmesh_simbridge::report::{
     self, DISTANCES_PNG, GOAL_ERROR_PNG, OBSTACLES_PNG, ORIENTATION_PNG, PATHS_PNG, PATHS_SIZE,
-    SERIES_SIZE, UGV_CLUSTER_PNG,
+    SAFETY_PNG, SERIES_SIZE, UGV_CLUSTER_PNG,
 };
 
 const HEADER: &str = "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,grad_x,grad_y,grad_z,\
@@ -453,6 +453,46 @@ fn a_full_run_folder_gets_every_plot_valid_and_inked() {
         count_colour(&paths, [170, 170, 170], 30) > 500,
         "no obstacle disc"
     );
+}
+
+/// A run whose trajectory has the filter's `safe_*` columns gets the safety
+/// plot, with the closest pair, the separation line and the correction.
+#[test]
+fn a_run_with_the_filter_columns_gets_the_safety_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_run(dir.path(), false);
+    let file = dir.path().join("trajectory.csv");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut out = String::new();
+    for (n, line) in text.lines().enumerate() {
+        let (head, neighbours) = line.rsplit_once(',').unwrap();
+        let safe = if n == 0 {
+            "safe_x,safe_y,safe_z"
+        } else {
+            "0.05,0,0"
+        };
+        writeln!(out, "{head},{safe},{neighbours}").unwrap();
+    }
+    std::fs::write(&file, out).unwrap();
+    std::fs::write(
+        dir.path().join("resolved.json"),
+        r#"{"safety": {"uav": {"enabled": true, "separation_m": 0.15},
+                       "ugv": {"enabled": true, "separation_m": 0.15}}}"#,
+    )
+    .unwrap();
+    let written = report::render(dir.path()).expect("render succeeds");
+    assert_eq!(names(&written), [PATHS_PNG, DISTANCES_PNG, SAFETY_PNG]);
+    let img = read_png(&written[2]);
+    assert_eq!((img.width, img.height), SERIES_SIZE);
+    // The closest pair (first palette colour), the separation (dashed red)
+    // and the correction (third palette colour) are drawn.
+    for (what, rgb) in [
+        ("closest pair", [31, 119, 180]),
+        ("separation", [200, 60, 60]),
+        ("correction", [44, 160, 44]),
+    ] {
+        assert!(count_colour(&img, rgb, 10) > 200, "no {what} line");
+    }
 }
 
 #[test]

@@ -71,7 +71,7 @@ fn trajectory_header_matches_the_contract() {
     let header = text.lines().next().expect("header");
     assert_eq!(
         header,
-        "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,grad_x,grad_y,grad_z,cons_x,cons_y,cons_z,int_x,int_y,int_z,beta_x,beta_y,beta_z,gamma_x,gamma_y,gamma_z,delta_x,delta_y,delta_z,u_x,u_y,u_z,neighbours"
+        "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,grad_x,grad_y,grad_z,cons_x,cons_y,cons_z,int_x,int_y,int_z,beta_x,beta_y,beta_z,gamma_x,gamma_y,gamma_z,delta_x,delta_y,delta_z,u_x,u_y,u_z,safe_x,safe_y,safe_z,neighbours"
     );
     // Two agents × five ticks, ordered by tick then id.
     let rows: Vec<&str> = text.lines().skip(1).collect();
@@ -143,6 +143,7 @@ fn replay_two_uavs(delay: usize, ticks: usize) -> Vec<[(Vec3, Vec3, Vec3); 2]> {
                 obstacles: &[],
                 goal: None,
                 orientation: None,
+                safety: Default::default(),
             };
             let o = controllers[i].step(&input, dt).expect("step");
             row[i] = (o.terms.grad, o.u, now[i].0);
@@ -189,7 +190,8 @@ fn first_rows_match_a_direct_controller_step() {
     assert_eq!(parse(row[16]), a.terms.grad.x);
     assert_eq!(parse(row[17]), a.terms.grad.y);
     assert_eq!(parse(row[34]), a.u.x);
-    assert_eq!(row[37], "b");
+    assert_eq!(parse(row[37]), a.safe.x);
+    assert_eq!(row[40], "b");
 }
 
 #[test]

@@ -49,6 +49,10 @@ const FILES: &[&str] = &[
     "coord-3ugv-12uav.toml",
     "coord-3ugv-12uav-faults.toml",
     "scale-200uav-10ugv.toml",
+    "safety-compact-50.toml",
+    "safety-coord-delay-loss.toml",
+    "safety-groups-merge.toml",
+    "safety-wide-start.toml",
 ];
 
 /// A thesis outcome (one `[expect]` check of one scenario) that is not
@@ -98,6 +102,15 @@ const DIVERGENCES: &[Divergence] = &[
         check: "obstacle_clearance_min_m",
         why: "same cause: UAVs cross the obstacle's surface (clearance about -0.38 m); no c1_beta \
               from 0.3 to 30 and no approach geometry tried holds the flock for the run",
+    },
+    Divergence {
+        scenario: "6.2.5.2",
+        check: "ugv_cluster_error_final_max_m",
+        why: "the thesis rule reassigns the clusters at most ticks and the final instant often \
+              catches a UGV on its way to a new cluster: over seeds 1-20 the check fails for 4 \
+              with the bare law and 7 with the safety filter (which nudges one UAV at 1.5 s and so \
+              changes every later reassignment); seed 1 ends 0.53 m off with the filter, 0.13 m bare. \
+              The stable rule holds its clusters (clustering_rules test)",
     },
 ];
 

@@ -18,6 +18,17 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 
 pub mod netns;
+pub mod starve;
+
+/// A test that cannot run on this machine (no root, a missing tool) says
+/// why and returns; under CI (`CI=true`, where `.ci/run` installs every
+/// tool and runs as root) the same condition is a failure, not a skip.
+pub fn skip(test: &str, why: &str) {
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("{test} cannot run under CI=true: {why}");
+    }
+    eprintln!("SKIPPED {test}: {why}");
+}
 
 /// The workspace root (the folder holding `scenarios/`, `deploy/`, ...).
 pub fn workspace_root() -> PathBuf {

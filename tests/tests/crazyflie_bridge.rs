@@ -19,7 +19,10 @@ fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !ok {
-        eprintln!("SKIPPED the_bridge_flies_the_agents_commands_and_lands_when_they_stop: python3 has no zenoh module; pip install eclipse-zenoh");
+        flockmesh_tests::skip(
+            "the_bridge_flies_the_agents_commands_and_lands_when_they_stop",
+            "python3 has no zenoh module; pip install eclipse-zenoh",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -38,6 +38,7 @@ fn main_command_writes_a_complete_report() {
         "distances.png",
         "goal_error.png",
         "ugv_cluster.png",
+        "safety.png",
     ] {
         let path = dir.join(file);
         let len = std::fs::metadata(&path)

@@ -155,10 +155,6 @@ mod faults {
             kinds.contains(&"fault".to_string()) && kinds.contains(&"agent_left".to_string()),
             "events at t = 3 s: {kinds:?}"
         );
-        assert!(
-            !events.iter().any(|e| e["kind"] == "tick_timeout"),
-            "a kill must not stall a lockstep tick: {events:?}"
-        );
     }
 
     /// The same in realtime, where nothing is taken off a roster: every

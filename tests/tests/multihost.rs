@@ -18,11 +18,17 @@ use flockmesh_tests::{
 #[test]
 fn a_formation_converges_across_hosts_with_ten_percent_loss() {
     if let Some(why) = unavailable() {
-        eprintln!("SKIPPED a_formation_converges_across_hosts_with_ten_percent_loss: {why}");
+        flockmesh_tests::skip(
+            "a_formation_converges_across_hosts_with_ten_percent_loss",
+            &why,
+        );
         return;
     }
     if Command::new("nft").arg("--version").output().is_err() {
-        eprintln!("SKIPPED a_formation_converges_across_hosts_with_ten_percent_loss: needs nftables (`nft`)");
+        flockmesh_tests::skip(
+            "a_formation_converges_across_hosts_with_ten_percent_loss",
+            "needs nftables (`nft`)",
+        );
         return;
     }
     let ids = ["uav1", "uav2", "uav3"];
@@ -68,10 +74,19 @@ fn a_formation_converges_across_hosts_with_ten_percent_loss() {
         "multihost, 10 % receive loss on each of 3 hosts: lattice error {err:.4} m; loop jitter {}",
         timing["realtime"]["fleet"]
     );
+    // The bare law ends 0.012–0.014 m off here; the filter must not add
+    // to it (it once did: a state aged by a retransmission shoved the
+    // lattice apart, 0.07–0.20 m).
     assert!(
-        err < 0.1,
+        err < 0.05,
         "the formation is {err} m off the lattice with 10 % loss"
     );
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("metrics.json")).unwrap()).unwrap();
+    let closest = metrics["safety"]["closest_uav_pair"]["min_distance_m"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no closest pair in metrics.json: {metrics}"));
+    assert!(closest >= 0.15, "two UAVs came {closest} m apart");
     // Every agent's telemetry reached the simbridge through the lossy links.
     for id in ids {
         assert!(

@@ -50,8 +50,9 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(2);
     if let Some(why) = unavailable() {
-        eprintln!(
-            "SKIPPED a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal: {why}"
+        flockmesh_tests::skip(
+            "a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal",
+            &why,
         );
         return;
     }

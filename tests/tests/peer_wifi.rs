@@ -21,7 +21,7 @@ use flockmesh_tests::{bin, describe, run, workspace_root, write_file, Process};
 #[test]
 fn peers_find_each_other_by_multicast_across_hosts() {
     if let Some(why) = unavailable() {
-        eprintln!("SKIPPED peers_find_each_other_by_multicast_across_hosts: {why}");
+        flockmesh_tests::skip("peers_find_each_other_by_multicast_across_hosts", &why);
         return;
     }
     let python = Command::new("python3")
@@ -29,7 +29,10 @@ fn peers_find_each_other_by_multicast_across_hosts() {
         .output()
         .is_ok_and(|o| o.status.success());
     if !python {
-        eprintln!("SKIPPED peers_find_each_other_by_multicast_across_hosts: python3 has no zenoh module (the robot stand-in); pip install eclipse-zenoh");
+        flockmesh_tests::skip(
+            "peers_find_each_other_by_multicast_across_hosts",
+            "python3 has no zenoh module (the robot stand-in); pip install eclipse-zenoh",
+        );
         return;
     }
     let hosts = Hosts::new(&["a", "b"]).unwrap_or_else(|e| panic!("namespaces: {e}"));

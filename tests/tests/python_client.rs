@@ -28,7 +28,10 @@ fn python_zenoh() -> Result<(), String> {
 #[test]
 fn python_decodes_the_fleets_poses_and_assignments() {
     if let Err(why) = python_zenoh() {
-        eprintln!("SKIPPED python_decodes_the_fleets_poses_and_assignments: {why}; pip install eclipse-zenoh");
+        flockmesh_tests::skip(
+            "python_decodes_the_fleets_poses_and_assignments",
+            &format!("{why}; pip install eclipse-zenoh"),
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

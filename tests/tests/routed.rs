@@ -24,11 +24,11 @@ use flockmesh_tests::{
 fn a_ground_router_joins_two_subnets_into_one_fleet() {
     let name = "a_ground_router_joins_two_subnets_into_one_fleet";
     if let Some(why) = unavailable() {
-        eprintln!("SKIPPED {name}: {why}");
+        flockmesh_tests::skip(name, &why);
         return;
     }
     if Command::new("tc").arg("-V").output().is_err() {
-        eprintln!("SKIPPED {name}: needs tc (iproute2)");
+        flockmesh_tests::skip(name, "needs tc (iproute2)");
         return;
     }
     let hosts = Hosts::routed(&["sim", "a1"], &["b1", "b2"], "gnd")

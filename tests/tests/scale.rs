@@ -5,24 +5,35 @@
 //! the pure run checks over the full 60 s, in simbridge/tests/thesis.rs,
 //! holds for the mesh too), and nobody comes within the scenario's
 //! minimum distance. Not asserted: how long it takes (docs/benchmarks.md).
+//!
+//! The mesh runs starved (`flockmesh_tests::starve`): every process on one
+//! core with a busy thread beside it, so ticks take seconds and the run
+//! must still be the pure one (it used to diverge at tick 0 whenever the
+//! machine was busy: the agents' failsafe aged their state on the wall
+//! clock).
 
 use std::time::Duration;
 
-use flockmesh_tests::{command, launch, run, workspace_root};
+use flockmesh_tests::starve::Starvation;
+use flockmesh_tests::{command, run, workspace_root};
 
 #[test]
 fn two_hundred_and_ten_agents_in_lockstep_equal_the_pure_run() {
     let scenario = workspace_root().join("scenarios/scale-200uav-10ugv.toml");
     let dir = tempfile::tempdir().unwrap();
     let (mesh, pure) = (dir.path().join("mesh"), dir.path().join("pure"));
-    let mut sim = launch(
-        &scenario,
-        "lockstep",
-        &mesh,
-        &["--duration", "0.4", "--ready-timeout", "240"],
-    )
-    .unwrap();
-    let status = sim.wait(Duration::from_secs(600)).unwrap();
+    let starve = Starvation::start(1).expect("hog");
+    let mut sim = starve
+        .launch(
+            &scenario,
+            "lockstep",
+            &mesh,
+            &["--duration", "0.4", "--ready-timeout", "600"],
+        )
+        .unwrap();
+    assert!(starve.pinned(sim.id()).unwrap(), "the mesh is not starved");
+    let status = sim.wait(Duration::from_secs(1200)).unwrap();
+    drop(starve);
     assert!(status.success(), "{status}\n{}", sim.logs());
     let mut cmd = command("flockmesh-simbridge").unwrap();
     cmd.arg("run")

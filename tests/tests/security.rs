@@ -92,7 +92,10 @@ fn try_open(config: &Path, timeout: Duration) -> Option<zenoh::Session> {
 #[test]
 fn only_certified_parties_join_and_each_publishes_only_its_own_keys() {
     if Command::new("openssl").arg("version").output().is_err() {
-        eprintln!("SKIPPED only_certified_parties_join_and_each_publishes_only_its_own_keys: needs openssl for deploy/security/make-certs.sh");
+        flockmesh_tests::skip(
+            "only_certified_parties_join_and_each_publishes_only_its_own_keys",
+            "needs openssl for deploy/security/make-certs.sh",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();

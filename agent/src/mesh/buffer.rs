@@ -6,6 +6,14 @@
 //! would make the result depend on network timing; keeping a few ticks per
 //! id and asking for one exact tick makes it deterministic (the mesh run
 //! equals the pure run). Pure: no clock, no IO.
+//!
+//! It also keeps the roster of the last ticks: with a delay of d ticks,
+//! tick t needs the poses of tick t − d, and only from the agents that
+//! were in the roster *then* (an agent restarted at tick k never published
+//! a pose of k − d, and one that was paused published nothing while it was
+//! off the roster). An agent that did not see the clock of t − d (it
+//! started later) needs nothing of that tick. So what a tick waits for is
+//! a function of the ticks, never of who happened to be fast.
 
 use std::collections::BTreeMap;
 
@@ -19,6 +27,7 @@ pub const DEFAULT_DEPTH: usize = 8;
 pub struct PoseBuffer {
     depth: usize,
     by_id: BTreeMap<String, BTreeMap<u64, PoseSample>>,
+    rosters: BTreeMap<u64, Vec<String>>,
 }
 
 impl PoseBuffer {
@@ -27,6 +36,7 @@ impl PoseBuffer {
         Self {
             depth: depth.max(1),
             by_id: BTreeMap::new(),
+            rosters: BTreeMap::new(),
         }
     }
 
@@ -45,22 +55,39 @@ impl PoseBuffer {
         self.by_id.get(id).and_then(|t| t.get(&tick))
     }
 
-    /// Forgets `id` (it left the fleet).
-    pub fn remove(&mut self, id: &str) {
-        self.by_id.remove(id);
-    }
-
     /// Forgets everything (the simulation restarted).
     pub fn clear(&mut self) {
         self.by_id.clear();
+        self.rosters.clear();
     }
 
-    /// The ids of `roster` other than `own` with no pose stamped `tick`,
-    /// in roster order.
-    pub fn missing<'a>(&self, roster: &'a [String], own: &str, tick: u64) -> Vec<&'a str> {
+    /// Records the roster of the clock of `tick`; the newest `depth` ticks
+    /// are kept.
+    pub fn record_roster(&mut self, tick: u64, roster: Vec<String>) {
+        self.rosters.insert(tick, roster);
+        while self.rosters.len() > self.depth {
+            self.rosters.pop_first();
+        }
+    }
+
+    /// Whose pose of `needed` a tick with `roster` uses and waits for: the
+    /// ids of `roster` other than `own` that were also in the roster of
+    /// `needed`; none if that roster was not seen. In roster order.
+    pub fn required(&self, roster: &[String], own: &str, needed: u64) -> Vec<String> {
+        let Some(then) = self.rosters.get(&needed) else {
+            return Vec::new();
+        };
         roster
             .iter()
-            .filter(|id| id.as_str() != own && self.get(id, tick).is_none())
+            .filter(|id| id.as_str() != own && then.contains(id))
+            .cloned()
+            .collect()
+    }
+
+    /// The ids of `ids` with no pose stamped `tick`, in their order.
+    pub fn missing<'a>(&self, ids: &'a [String], tick: u64) -> Vec<&'a str> {
+        ids.iter()
+            .filter(|id| self.get(id, tick).is_none())
             .map(String::as_str)
             .collect()
     }
@@ -93,10 +120,34 @@ mod tests {
         assert!(b.get("a", 1).is_none());
         assert_eq!(b.get("a", 2).map(|s| s.q.x), Some(2.0));
         assert_eq!(b.get("a", 3).map(|s| s.q.x), Some(3.0));
-        let roster = vec!["a".to_string(), "b".to_string(), "me".to_string()];
-        assert_eq!(b.missing(&roster, "me", 2), vec!["b"]);
-        assert_eq!(b.missing(&roster, "me", 4), vec!["a", "b"]);
-        b.remove("a");
-        assert_eq!(b.missing(&roster, "me", 2), vec!["a", "b"]);
+        let others = vec!["a".to_string(), "b".to_string()];
+        assert_eq!(b.missing(&others, 2), vec!["b"]);
+        assert_eq!(b.missing(&others, 4), vec!["a", "b"]);
+    }
+
+    fn ids(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| (*s).to_owned()).collect()
+    }
+
+    #[test]
+    fn a_tick_requires_those_in_the_roster_of_the_tick_it_reads() {
+        let mut b = PoseBuffer::new(4);
+        // "c" was restarted at tick 3; "b" paused from tick 2 to tick 4.
+        b.record_roster(1, ids(&["a", "b", "me"]));
+        b.record_roster(2, ids(&["a", "me"]));
+        b.record_roster(3, ids(&["a", "c", "me"]));
+        b.record_roster(4, ids(&["a", "b", "c", "me"]));
+        let now = ids(&["a", "b", "c", "me"]);
+        // No delay: everyone of the tick.
+        assert_eq!(b.required(&now, "me", 4), ids(&["a", "b", "c"]));
+        // Reading tick 1: "c" did not exist then, "b" did.
+        assert_eq!(b.required(&now, "me", 1), ids(&["a", "b"]));
+        // Reading tick 2: "b" was paused.
+        assert_eq!(b.required(&now, "me", 2), ids(&["a"]));
+        // A tick this agent never saw (it started later): nothing.
+        assert!(b.required(&now, "me", 0).is_empty());
+        // Only the newest `depth` rosters are kept.
+        b.record_roster(5, now.clone());
+        assert!(b.required(&now, "me", 1).is_empty());
     }
 }

@@ -47,6 +47,7 @@ use crate::law::{self, Neighbour, Vec3};
 use crate::runtime::command::{to_robot_cmd, CmdValues};
 use crate::runtime::failsafe::{Decision, Mode, Supervisor, SupervisorConfig};
 use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
+use crate::safety::{Other, SafetyReport, SafetyView};
 use crate::step::{Controller, RobotKind, StepInput, StepOutput};
 use buffer::PoseBuffer;
 use driver::{RobotDriver, ZenohDriver};
@@ -64,7 +65,8 @@ pub struct RunReport {
     pub commands: u64,
     /// Malformed samples dropped.
     pub dropped_samples: u64,
-    /// Lockstep ticks that proceeded after the timeout with poses missing.
+    /// Lockstep waits that outlasted `lockstep_timeout` (each is logged
+    /// with the ids still missing; the tick still waits for them).
     pub lockstep_timeouts: u64,
     /// Failsafe mode changes.
     pub mode_changes: u64,
@@ -139,10 +141,25 @@ enum Served {
 struct Pending {
     clock: SimClock,
     needed: u64,
-    roster: Vec<String>,
+    /// Whose pose of `needed` the tick uses and waits for
+    /// ([`PoseBuffer::required`]).
+    required: Vec<String>,
+    /// When to say (again) that the tick is still waiting: the wall clock
+    /// only paces this warning, it never changes what the tick computes.
     deadline: Instant,
     /// The coordinator already ran for this tick.
     coord_done: bool,
+}
+
+/// What this agent hears of the others at one step.
+struct Heard {
+    /// Fresh poses, sorted by id.
+    others: Vec<(String, PoseSample)>,
+    /// The age of each one's state (s).
+    ages: Vec<f64>,
+    /// Robots of this kind lost but not yet gone: obstacles for the
+    /// safety filter, not neighbours for the law.
+    lost: Vec<Other>,
 }
 
 /// What a leader clusters: every UGV (itself included) and every UAV it
@@ -235,17 +252,35 @@ struct Agent<D: RobotDriver> {
     last_pose: Option<Pose>,
     pending: Option<Pending>,
     last_clock_tick: Option<u64>,
+    /// Lockstep: the step of the simulation clock (s), from its last tick.
+    clock_dt_s: f64,
+    /// Lockstep: the tick stamp of the latest own state, and whether the
+    /// supervisor has seen it.
+    own_tick: Option<(u64, bool)>,
     last_step_start: Option<Instant>,
     seq_pose: u64,
     seq_cmd: u64,
     seq_telemetry: u64,
     loop_tick: u64,
+    /// The last step's safety filter found no safe command.
+    safety_infeasible: bool,
     report: RunReport,
 }
 
 impl<D: RobotDriver> Agent<D> {
     fn now(&self) -> Duration {
         self.epoch.elapsed()
+    }
+
+    /// The clock the failsafe reads. Realtime: the wall clock since the
+    /// epoch. Lockstep: simulated time, `tick × dt` of the current tick, so
+    /// a state stamped for tick k is fresh at tick k however long the
+    /// machine took to get there.
+    fn control_clock(&self) -> Duration {
+        match self.config.timing {
+            Timing::Realtime => self.now(),
+            Timing::Lockstep => sim_time(self.last_clock_tick.unwrap_or(0), self.clock_dt_s),
+        }
     }
 
     fn mode_decision(&mut self, d: Decision) {
@@ -285,10 +320,13 @@ impl<D: RobotDriver> Agent<D> {
     async fn handle(&mut self, input: Input, at: Duration) -> anyhow::Result<()> {
         match input {
             Input::AliveGone(id) => {
-                if self.table.remove(&id) {
+                // The law forgets it now; the filter keeps its robot where
+                // it was until the bound for gone.
+                if self.table.left(&id) {
                     info!(neighbour = %id, "neighbour left (liveliness token gone)");
                 }
-                self.buffer.remove(&id);
+                // Lockstep: the clock's roster says who counts, at a tick;
+                // a pose already received for a tick stays valid.
                 Ok(())
             }
             Input::Candidate(id, up) => {
@@ -319,7 +357,7 @@ impl<D: RobotDriver> Agent<D> {
         );
         self.handle(input, at).await?;
         if is_pose && self.pending.is_some() {
-            self.try_finish_tick(false).await?;
+            self.try_finish_tick().await?;
         }
         Ok(())
     }
@@ -374,8 +412,20 @@ impl<D: RobotDriver> Agent<D> {
             }
             Source::State => {
                 if let Some(state) = self.decode::<RobotState>(key, bytes) {
-                    let d = self.supervisor.own_state(now);
-                    self.mode_decision(d);
+                    match (self.config.timing, state.header.stamp) {
+                        // Lockstep: the state counts for the tick it is
+                        // stamped with; the step feeds it to the failsafe
+                        // in simulated time.
+                        (Timing::Lockstep, Stamp::Tick(t)) => self.own_tick = Some((t, false)),
+                        (Timing::Lockstep, Stamp::UnixNanos(_)) => {
+                            debug!("lockstep: own state without a tick stamp ignored");
+                            return Ok(());
+                        }
+                        (Timing::Realtime, _) => {
+                            let d = self.supervisor.own_state(now);
+                            self.mode_decision(d);
+                        }
+                    }
                     self.own = Some(state);
                 }
                 Ok(())
@@ -416,7 +466,11 @@ impl<D: RobotDriver> Agent<D> {
             }
             Source::Estop => {
                 if let Some(e) = self.decode::<Estop>(key, bytes) {
-                    let d = self.supervisor.estop(e.engaged, now);
+                    let at = match self.config.timing {
+                        Timing::Realtime => now,
+                        Timing::Lockstep => self.control_clock(),
+                    };
+                    let d = self.supervisor.estop(e.engaged, at);
                     let changed = d.transition.is_some();
                     self.mode_decision(d);
                     if changed && d.mode == Mode::Estop {
@@ -642,7 +696,22 @@ impl<D: RobotDriver> Agent<D> {
             return Ok(()); // duplicate clock sample of a finished tick
         }
         self.last_clock_tick = Some(clock.tick);
+        self.clock_dt_s = clock.dt_s;
         let t = clock.tick;
+        let roster: Vec<String> = clock
+            .roster
+            .iter()
+            .map(|id| id.as_str().to_owned())
+            .collect();
+        self.buffer.record_roster(t, roster.clone());
+        if !clock.roster.iter().any(|r| r == &self.config.id) {
+            // Not in the simbridge's roster (paused, killed and restarted,
+            // or a backlog of ticks it missed): nobody waits for us and we
+            // compute nothing, so what we do when we rejoin does not depend
+            // on how many ticks went by while we could not keep up.
+            self.pending = None;
+            return Ok(());
+        }
         if let Some(state) = self.own.clone() {
             self.publish_pose(&state, Stamp::Tick(t)).await?;
             // Our own pose by tick too: a leader clusters every robot's
@@ -659,61 +728,73 @@ impl<D: RobotDriver> Agent<D> {
             self.buffer.insert(&me, t, own);
         }
         let needed = t.saturating_sub(self.config.neighbour_delay_ticks);
-        let roster = clock
-            .roster
-            .iter()
-            .map(|id| id.as_str().to_owned())
-            .collect();
+        let required = self
+            .buffer
+            .required(&roster, self.config.id.as_str(), needed);
         self.pending = Some(Pending {
             clock,
             needed,
-            roster,
+            required,
             deadline: Instant::now() + self.config.lockstep_timeout,
             coord_done: false,
         });
-        self.try_finish_tick(false).await
+        self.try_finish_tick().await
     }
 
-    /// Lockstep b–d: when every roster pose of the needed tick is here (or
-    /// the timeout passed), step and publish.
-    async fn try_finish_tick(&mut self, timed_out: bool) -> anyhow::Result<()> {
+    /// Lockstep: the pending tick has waited `lockstep_timeout` (again).
+    /// Say who it waits for and keep waiting: a tick computed without
+    /// them would be another simulation, not a slower one. The simbridge
+    /// ends a run that stops making progress.
+    fn lockstep_overdue(&mut self) {
+        let Some(p) = self.pending.as_mut() else {
+            return;
+        };
+        p.deadline = Instant::now() + self.config.lockstep_timeout;
+        self.report.lockstep_timeouts += 1;
+        let Some(p) = self.pending.as_ref() else {
+            return;
+        };
+        let missing = self.buffer.missing(&p.required, p.needed);
+        let assignment = missing.is_empty() && self.awaiting_assignment();
+        warn!(
+            tick = p.clock.tick,
+            poses_of_tick = p.needed,
+            ?missing,
+            assignment,
+            waited_s = self.config.lockstep_timeout.as_secs_f64(),
+            "lockstep: still waiting"
+        );
+    }
+
+    /// Lockstep b–d: when every roster pose of the needed tick is here,
+    /// step and publish.
+    async fn try_finish_tick(&mut self) -> anyhow::Result<()> {
         let Some(p) = &self.pending else {
             return Ok(());
         };
-        let missing: Vec<String> = self
-            .buffer
-            .missing(&p.roster, self.config.id.as_str(), p.needed)
-            .into_iter()
-            .map(str::to_owned)
-            .collect();
-        if !missing.is_empty() && !timed_out {
+        if !self.buffer.missing(&p.required, p.needed).is_empty() {
             return Ok(());
         }
-        let others: Vec<(String, PoseSample)> = p
-            .roster
-            .iter()
-            .filter(|id| id.as_str() != self.config.id.as_str())
-            .filter_map(|id| self.buffer.get(id, p.needed).map(|s| (id.clone(), *s)))
-            .collect();
-        if !p.coord_done {
+        let coord_done = p.coord_done;
+        let others = self.lockstep_others();
+        if !coord_done {
             self.lockstep_coord(&others).await?;
         }
-        if !timed_out && self.awaiting_assignment() {
+        if self.awaiting_assignment() {
             return Ok(());
         }
         let Some(p) = self.pending.take() else {
             return Ok(());
         };
-        if !missing.is_empty() {
-            self.report.lockstep_timeouts += 1;
-            warn!(
-                tick = p.clock.tick,
-                ?missing,
-                "lockstep timeout: proceeding without"
-            );
-        }
         let stamp = Stamp::Tick(p.clock.tick);
-        self.control_step(p.clock.tick, p.clock.dt_s, &others, stamp)
+        // Every pose of the tick is `t − needed` ticks old.
+        let age_s = (p.clock.tick - p.needed) as f64 * p.clock.dt_s;
+        let heard = Heard {
+            ages: vec![age_s; others.len()],
+            others,
+            lost: Vec::new(),
+        };
+        self.control_step(p.clock.tick, p.clock.dt_s, &heard, stamp)
             .await
     }
 
@@ -726,11 +807,6 @@ impl<D: RobotDriver> Agent<D> {
             return Ok(());
         };
         p.coord_done = true;
-        // Not yet in the simbridge's roster (just restarted): the others do
-        // not count us yet, so neither stand nor lead.
-        if !p.roster.iter().any(|r| r == self.config.id.as_str()) {
-            return Ok(());
-        }
         let (tick, t_s, dt_s) = (p.clock.tick, p.clock.t_s, p.clock.dt_s);
         let Some(c) = self.coord.as_mut() else {
             return Ok(());
@@ -753,6 +829,17 @@ impl<D: RobotDriver> Agent<D> {
         Ok(())
     }
 
+    /// Lockstep: the pending tick's required poses, in roster order.
+    fn lockstep_others(&self) -> Vec<(String, PoseSample)> {
+        let Some(p) = &self.pending else {
+            return Vec::new();
+        };
+        p.required
+            .iter()
+            .filter_map(|id| self.buffer.get(id, p.needed).map(|s| (id.clone(), *s)))
+            .collect()
+    }
+
     /// Lockstep, as leader: cluster the pending tick's positions and
     /// publish stamped with that tick.
     async fn lockstep_publish(&mut self) -> anyhow::Result<()> {
@@ -761,12 +848,7 @@ impl<D: RobotDriver> Agent<D> {
         };
         let (tick, t_s, needed) = (p.clock.tick, p.clock.t_s, p.needed);
         let me = self.config.id.as_str().to_owned();
-        let others: Vec<(String, PoseSample)> = p
-            .roster
-            .iter()
-            .filter(|id| id.as_str() != me)
-            .filter_map(|id| self.buffer.get(id, needed).map(|s| (id.clone(), *s)))
-            .collect();
+        let others = self.lockstep_others();
         let own = match (self.buffer.get(&me, needed), &self.own) {
             (Some(s), _) => s.q,
             (None, Some(state)) => Vec3::from(state.q),
@@ -831,12 +913,7 @@ impl<D: RobotDriver> Agent<D> {
             self.publish_pose(&state, Stamp::UnixNanos(unix_nanos()))
                 .await?;
         }
-        let others: Vec<(String, PoseSample)> = self
-            .table
-            .ages(now)
-            .into_iter()
-            .filter_map(|(id, _)| self.table.get(&id).map(|e| (id, e.pose)))
-            .collect();
+        let heard = self.heard(now);
         if let Some(c) = self.coord.as_mut() {
             let outs = c.tick(now);
             self.coord_outs(outs).await?;
@@ -845,14 +922,51 @@ impl<D: RobotDriver> Agent<D> {
                 if let Some(state) = &self.own {
                     let own = Vec3::from(state.q);
                     let stamp = Stamp::UnixNanos(unix_nanos());
-                    let inputs = self.cluster_inputs(&others, own, now.as_secs_f64(), stamp);
+                    let inputs = self.cluster_inputs(&heard.others, own, now.as_secs_f64(), stamp);
                     self.publish_computed(&inputs).await?;
                 }
             }
         }
         let dt = 1.0 / self.config.rate_hz;
-        self.control_step(self.loop_tick, dt, &others, Stamp::UnixNanos(unix_nanos()))
+        self.control_step(self.loop_tick, dt, &heard, Stamp::UnixNanos(unix_nanos()))
             .await
+    }
+
+    /// Realtime: the fresh neighbours with the age of their state (since
+    /// the sender measured it, when its stamp is plausible, else since it
+    /// arrived), and the robots of this kind lost but not yet gone.
+    fn heard(&self, now: Duration) -> Heard {
+        let unix_now = unix_nanos();
+        let (others, ages) = self
+            .table
+            .fresh(now)
+            .into_iter()
+            .map(|(e, arrived)| {
+                let sent = match e.pose.stamp {
+                    Stamp::UnixNanos(n) if n <= unix_now => {
+                        Duration::from_nanos(unix_now - n).min(Duration::from_secs(10))
+                    }
+                    _ => Duration::ZERO,
+                };
+                ((e.id.clone(), e.pose), arrived.max(sent).as_secs_f64())
+            })
+            .unzip();
+        // Lost with the margin of the staleness bound: where it may have
+        // got to by the time it was declared lost.
+        let lost_age_s = self.table.config().staleness.as_secs_f64();
+        let lost = self
+            .table
+            .lost(now)
+            .into_iter()
+            .filter(|e| e.pose.kind == self.config.kind)
+            .map(|e| Other {
+                q: e.pose.q,
+                p: e.pose.p,
+                age_s: lost_age_s,
+                lost: true,
+            })
+            .collect();
+        Heard { others, ages, lost }
     }
 
     /// c–d: the controller step on the given neighbour poses (sorted by
@@ -861,7 +975,7 @@ impl<D: RobotDriver> Agent<D> {
         &mut self,
         tick: u64,
         dt: f64,
-        others: &[(String, PoseSample)],
+        heard: &Heard,
         stamp: Stamp,
     ) -> anyhow::Result<()> {
         let started = Instant::now();
@@ -870,20 +984,38 @@ impl<D: RobotDriver> Agent<D> {
             .map(|s| started.duration_since(s))
             .unwrap_or_default();
         self.last_step_start = Some(started);
-        let d = self.supervisor.tick(self.now());
+        if let Some((t, false)) = self.own_tick {
+            // Lockstep: the own state of tick t, fresh at tick t.
+            self.own_tick = Some((t, true));
+            let d = self.supervisor.own_state(sim_time(t, self.clock_dt_s));
+            self.mode_decision(d);
+        }
+        let d = self.supervisor.tick(self.control_clock());
         self.mode_decision(d);
         let output = match self.own.clone() {
-            Some(state) => self.step_on(&state, dt, others),
+            Some(state) => self.step_on(&state, dt, heard),
             None => None,
         };
         let values = to_robot_cmd(d.mode, self.config.kind, output.as_ref());
         let compute = started.elapsed();
         self.report.steps += 1;
         self.seq_telemetry += 1;
-        let (terms, u, neighbours) = match &output {
-            Some(o) => (o.terms, o.u, o.neighbours_used.clone()),
-            None => (law::Terms::default(), Vec3::zeros(), Vec::new()),
+        let (terms, u, neighbours, safety) = match &output {
+            Some(o) => (o.terms, o.u, o.neighbours_used.clone(), o.safety),
+            None => (
+                law::Terms::default(),
+                Vec3::zeros(),
+                Vec::new(),
+                SafetyReport::default(),
+            ),
         };
+        if safety.infeasible && !self.safety_infeasible {
+            warn!(
+                constraints = safety.constraints,
+                "safety_infeasible: no command keeps every robot and obstacle apart; braking"
+            );
+        }
+        self.safety_infeasible = safety.infeasible;
         let telemetry = Telemetry {
             header: Header::new(self.config.id.clone(), self.seq_telemetry, stamp),
             mode: values.mode,
@@ -895,6 +1027,8 @@ impl<D: RobotDriver> Agent<D> {
             delta: terms.delta.into(),
             total: terms.total.into(),
             u: u.into(),
+            safe: safety.correction.into(),
+            safety_infeasible: safety.infeasible,
             neighbours: neighbours
                 .iter()
                 .filter_map(|id| AgentId::new(&**id).ok())
@@ -918,12 +1052,29 @@ impl<D: RobotDriver> Agent<D> {
     }
 
     /// The law's inputs from the own state and the other agents' poses.
-    fn step_on(
-        &mut self,
-        state: &RobotState,
-        dt: f64,
-        others: &[(String, PoseSample)],
-    ) -> Option<StepOutput> {
+    fn step_on(&mut self, state: &RobotState, dt: f64, heard: &Heard) -> Option<StepOutput> {
+        let others = &heard.others;
+        // The safety filter's robots: every robot of this kind we hear,
+        // and those lost but not yet gone.
+        let kind = self.config.kind;
+        let safety_others: Vec<Other> = others
+            .iter()
+            .zip(heard.ages.iter().copied().chain(std::iter::repeat(0.0)))
+            .filter(|((_, s), _)| s.kind == kind)
+            .map(|((_, s), age_s)| Other {
+                q: s.q,
+                p: s.p,
+                age_s,
+                lost: false,
+            })
+            .chain(heard.lost.iter().copied())
+            .collect();
+        let real_obstacles = law_obstacles(self.obstacles.as_ref());
+        let velocities: Vec<Vec3> = self
+            .obstacles
+            .as_ref()
+            .map(|o| o.obstacles.iter().map(|o| Vec3::from(o.velocity)).collect())
+            .unwrap_or_default();
         let q = Vec3::from(state.q);
         let p = Vec3::from(state.p);
         let mut obstacles = law_obstacles(self.obstacles.as_ref());
@@ -967,6 +1118,11 @@ impl<D: RobotDriver> Agent<D> {
                     obstacles: &obstacles,
                     goal: None,
                     orientation: Some(&coupled.orientation),
+                    safety: SafetyView {
+                        others: &safety_others,
+                        obstacles: Some(&real_obstacles),
+                        obstacle_velocities: &velocities,
+                    },
                 };
                 self.controller.step(&input, dt)
             }
@@ -998,6 +1154,11 @@ impl<D: RobotDriver> Agent<D> {
                     obstacles: &obstacles,
                     goal: goal.as_ref(),
                     orientation: orientation.as_ref(),
+                    safety: SafetyView {
+                        others: &safety_others,
+                        obstacles: None,
+                        obstacle_velocities: &velocities,
+                    },
                 };
                 self.controller.step(&input, dt)
             }
@@ -1033,7 +1194,8 @@ impl AgentConfig {
             self.gains.clone(),
             formation,
             self.limits.clone(),
-        ))
+        )
+        .with_safety(self.safety.clone()))
     }
 }
 
@@ -1180,6 +1342,7 @@ async fn run_inner(
             id.as_str(),
             NeighbourConfig {
                 staleness: config.staleness,
+                gone_after: config.gone_after,
                 ..NeighbourConfig::default()
             },
         )?,
@@ -1215,11 +1378,14 @@ async fn run_inner(
         last_pose: None,
         pending: None,
         last_clock_tick: None,
+        clock_dt_s: 0.0,
+        own_tick: None,
         last_step_start: None,
         seq_pose: 0,
         seq_cmd: 0,
         seq_telemetry: 0,
         loop_tick: 0,
+        safety_infeasible: false,
         report: RunReport::default(),
         config,
     };
@@ -1306,11 +1472,7 @@ async fn run_inner(
                     break Err(e);
                 }
             }
-            _ = sleep_until(deadline), if deadline.is_some() => {
-                if let Err(e) = agent.try_finish_tick(true).await {
-                    break Err(e);
-                }
-            }
+            _ = sleep_until(deadline), if deadline.is_some() => agent.lockstep_overdue(),
         }
     };
 
@@ -1378,6 +1540,11 @@ async fn run_inner(
     result.map(|()| report)
 }
 
+/// Simulated time at `tick` with steps of `dt_s`.
+fn sim_time(tick: u64, dt_s: f64) -> Duration {
+    Duration::try_from_secs_f64(tick as f64 * dt_s).unwrap_or(Duration::ZERO)
+}
+
 async fn sleep_until(deadline: Option<Instant>) {
     match deadline {
         Some(d) => tokio::time::sleep_until(d.into()).await,
@@ -1385,10 +1552,17 @@ async fn sleep_until(deadline: Option<Instant>) {
     }
 }
 
-/// `get`s `goal` and `obstacles` (timeout 1 s) and keeps, of each, the
+/// `get`s `goal` and `obstacles` and keeps, of each, the
 /// reply with the highest `(stamp, seq)`.
 async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, keys: &Keys, agent: &mut Agent<D>) {
-    let timeout = Duration::from_secs(1);
+    // A get ends as soon as every queryable has answered; the timeout only
+    // bounds a missing answer. In lockstep what a (re)started agent knows
+    // must not depend on how busy the machine is, so it waits as long as
+    // a tick may.
+    let timeout = match agent.config.timing {
+        Timing::Realtime => Duration::from_secs(1),
+        Timing::Lockstep => agent.config.lockstep_timeout.max(Duration::from_secs(1)),
+    };
     let mut best_goal: BTreeMap<(u8, u64, u64), flockmesh_schemas::Goal> = BTreeMap::new();
     let mut best_obstacles: BTreeMap<(u8, u64, u64), Obstacles> = BTreeMap::new();
     for key in [keys.goal(), keys.obstacles()] {

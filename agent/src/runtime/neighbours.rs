@@ -11,23 +11,31 @@
 //! - **Ordering.** Per sender, a sample is accepted only if its `seq` is
 //!   strictly greater than the stored one; an older or equal `seq` is a
 //!   reordered or duplicated sample and is reported as
-//!   [`Upsert::Ignored`]. [`NeighbourTable::remove`] (the sender's
-//!   liveliness token went away) and [`NeighbourTable::prune`] forget the
-//!   sender's `seq`, so a restarted agent whose `seq` starts again from 0 is
+//!   [`Upsert::Ignored`]. [`NeighbourTable::left`] (the sender's liveliness
+//!   token went away) and [`NeighbourTable::prune`] forget the sender's
+//!   `seq`, so a restarted agent whose `seq` starts again from 0 is
 //!   accepted as soon as it reappears. A restart the liveliness token did
-//!   not notice heals within one staleness bound: the old entry is pruned
-//!   and the restarted sender's samples are accepted again.
+//!   not notice heals within the `gone_after` bound: the old entry is
+//!   pruned and the restarted sender's samples are accepted again.
 //! - **Staleness.** An entry is fresh while `now − received_at <
-//!   staleness` (default 0.5 s); at exactly the bound it is stale.
-//!   Staleness is measured on the receiver's clock (`received_at`), never
-//!   on the sender's stamp, so clocks of different robots need not agree.
-//!   Stale entries are never candidates and never answer `near`.
+//!   staleness` (default 0.5 s) and its sender has not left; at exactly the
+//!   bound it is stale. Staleness is measured on the receiver's clock
+//!   (`received_at`), never on the sender's stamp, so clocks of different
+//!   robots need not agree. Stale entries are never candidates and never
+//!   answer `near`: the law forgets them.
+//! - **Lost, then gone.** A stale entry is kept, as a *lost* robot, until
+//!   `now − received_at ≥ gone_after` (default 2 s); then
+//!   [`NeighbourTable::prune`] drops it. The safety filter keeps a lost
+//!   robot as an obstacle at its last position ([`NeighbourTable::lost`]):
+//!   a robot that stopped talking, or whose agent died, is still where it
+//!   was, hovering, landing or crashed, and the robots around it must not
+//!   fly into it because the mesh went quiet.
 //! - **Capacity.** At most `capacity` entries (default 4096). A new sender
-//!   arriving at a full table first evicts the stale entries; if the table
-//!   is still full the new sender is refused ([`NeighbourError::Full`]) and
-//!   the existing fresh neighbours are kept. Refusing the newcomer rather
-//!   than evicting a fresh entry means a flood of fake ids cannot push real
-//!   neighbours out of the control loop.
+//!   arriving at a full table first evicts the entries that are not fresh;
+//!   if the table is still full the new sender is refused
+//!   ([`NeighbourError::Full`]) and the existing fresh neighbours are kept.
+//!   Refusing the newcomer rather than evicting a fresh entry means a flood
+//!   of fake ids cannot push real neighbours out of the control loop.
 //! - **Validity.** A pose with a non-finite number is refused with
 //!   [`NeighbourError::NonFinite`] and never stored (the wire decoder
 //!   already rejects these; the table does not rely on it).
@@ -46,6 +54,8 @@ use crate::step::RobotKind;
 
 /// Default staleness bound: 0.5 s (25 periods of the 50 Hz loop).
 pub const DEFAULT_STALENESS: Duration = Duration::from_millis(500);
+/// Default bound for "gone": a neighbour not heard for 2 s is forgotten.
+pub const DEFAULT_GONE_AFTER: Duration = Duration::from_secs(2);
 /// Default capacity: 4096 neighbours.
 pub const DEFAULT_CAPACITY: usize = 4096;
 
@@ -54,6 +64,9 @@ pub const DEFAULT_CAPACITY: usize = 4096;
 pub struct NeighbourConfig {
     /// An entry received this long ago or longer is stale; `> 0`.
     pub staleness: Duration,
+    /// An entry received this long ago or longer is dropped; until then a
+    /// stale entry is a lost robot. `≥ staleness`.
+    pub gone_after: Duration,
     /// The most entries the table holds; `> 0`.
     pub capacity: usize,
 }
@@ -62,19 +75,27 @@ impl Default for NeighbourConfig {
     fn default() -> Self {
         Self {
             staleness: DEFAULT_STALENESS,
+            gone_after: DEFAULT_GONE_AFTER,
             capacity: DEFAULT_CAPACITY,
         }
     }
 }
 
 impl NeighbourConfig {
-    /// Checks `staleness > 0` and `capacity > 0`.
+    /// Checks `staleness > 0`, `gone_after ≥ staleness` and `capacity > 0`.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.staleness.is_zero() {
             return Err(ConfigError::Duration {
                 field: "neighbours.staleness",
                 value: self.staleness,
                 requirement: "must be > 0",
+            });
+        }
+        if self.gone_after < self.staleness {
+            return Err(ConfigError::Duration {
+                field: "neighbours.gone_after",
+                value: self.gone_after,
+                requirement: "must be >= neighbours.staleness",
             });
         }
         if self.capacity == 0 {
@@ -132,6 +153,8 @@ pub struct NeighbourEntry {
     pub pose: PoseSample,
     /// When the latest accepted sample arrived, on the receiver's clock.
     pub received_at: Duration,
+    /// The sender's liveliness token went away after that sample.
+    pub left: bool,
 }
 
 impl NeighbourEntry {
@@ -259,7 +282,7 @@ impl NeighbourTable {
 
     /// Whether `entry` is fresh at `now`.
     fn is_fresh(&self, entry: &NeighbourEntry, now: Duration) -> bool {
-        entry.age(now) < self.config.staleness
+        !entry.left && entry.age(now) < self.config.staleness
     }
 
     /// Stores the sample from `id` received at `now`, unless it is from
@@ -276,7 +299,8 @@ impl NeighbourTable {
         }
         check_finite(id, &sample)?;
         if let Some(entry) = self.entries.get_mut(id) {
-            if sample.seq <= entry.pose.seq {
+            // A sender that left starts its `seq` again when it returns.
+            if !entry.left && sample.seq <= entry.pose.seq {
                 return Ok(Upsert::Ignored {
                     stored_seq: entry.pose.seq,
                     seq: sample.seq,
@@ -284,11 +308,12 @@ impl NeighbourTable {
             }
             entry.pose = sample;
             entry.received_at = now;
+            entry.left = false;
             return Ok(Upsert::Updated);
         }
         let mut evicted = Vec::new();
         if self.entries.len() >= self.config.capacity {
-            evicted = self.prune(now);
+            evicted = self.evict(now);
             if self.entries.len() >= self.config.capacity {
                 return Err(NeighbourError::Full {
                     id: id.to_owned(),
@@ -302,30 +327,50 @@ impl NeighbourTable {
                 id: id.to_owned(),
                 pose: sample,
                 received_at: now,
+                left: false,
             },
         );
         Ok(Upsert::Inserted { evicted })
     }
 
-    /// Forgets `id` (its liveliness token went away). Returns whether it
-    /// was stored.
-    pub fn remove(&mut self, id: &str) -> bool {
-        self.entries.remove(id).is_some()
+    /// `id`'s liveliness token went away: it is no longer fresh (the law
+    /// forgets it at once) but stays a lost robot until `gone_after`, and
+    /// its next sample is accepted whatever its `seq` (a restart). Returns
+    /// whether it was stored and had not already left.
+    pub fn left(&mut self, id: &str) -> bool {
+        match self.entries.get_mut(id) {
+            Some(e) if !e.left => {
+                e.left = true;
+                true
+            }
+            _ => false,
+        }
     }
 
-    /// Drops every stale entry; returns their ids, sorted.
+    /// Drops every entry not heard for `gone_after` or longer; returns
+    /// their ids, sorted.
     pub fn prune(&mut self, now: Duration) -> Vec<String> {
+        let gone_after = self.config.gone_after;
+        self.drop_where(|e| e.age(now) >= gone_after)
+    }
+
+    /// Drops every entry that is not fresh (to make room).
+    fn evict(&mut self, now: Duration) -> Vec<String> {
         let staleness = self.config.staleness;
-        let stale: Vec<String> = self
+        self.drop_where(|e| e.left || e.age(now) >= staleness)
+    }
+
+    fn drop_where(&mut self, drop: impl Fn(&NeighbourEntry) -> bool) -> Vec<String> {
+        let ids: Vec<String> = self
             .entries
             .values()
-            .filter(|e| e.age(now) >= staleness)
+            .filter(|e| drop(e))
             .map(|e| e.id.clone())
             .collect();
-        for id in &stale {
+        for id in &ids {
             self.entries.remove(id);
         }
-        stale
+        ids
     }
 
     /// The fresh neighbours of the given kinds strictly within `r` of
@@ -351,11 +396,22 @@ impl NeighbourTable {
             .collect()
     }
 
-    /// Every entry's age at `now`, fresh or stale, sorted by id.
-    pub fn ages(&self, now: Duration) -> Vec<(String, Duration)> {
+    /// The fresh entries at `now` with their ages, sorted by id.
+    pub fn fresh(&self, now: Duration) -> Vec<(&NeighbourEntry, Duration)> {
         self.entries
             .values()
-            .map(|e| (e.id.clone(), e.age(now)))
+            .filter(|e| self.is_fresh(e, now))
+            .map(|e| (e, e.age(now)))
+            .collect()
+    }
+
+    /// The lost entries at `now` (stale or left, not yet gone), sorted by
+    /// id: robots the safety filter keeps as obstacles at their last
+    /// position.
+    pub fn lost(&self, now: Duration) -> Vec<&NeighbourEntry> {
+        self.entries
+            .values()
+            .filter(|e| !self.is_fresh(e, now))
             .collect()
     }
 
@@ -428,6 +484,7 @@ mod tests {
             NeighbourConfig {
                 staleness: Duration::ZERO,
                 capacity: 1,
+                ..NeighbourConfig::default()
             },
         )
         .unwrap_err();
@@ -440,6 +497,7 @@ mod tests {
             NeighbourConfig {
                 staleness: DEFAULT_STALENESS,
                 capacity: 0,
+                ..NeighbourConfig::default()
             },
         )
         .unwrap_err();

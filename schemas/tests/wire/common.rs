@@ -153,6 +153,8 @@ pub fn telemetry() -> Telemetry {
         delta: [0.0, 0.0, 0.0625],
         total: [-0.375, -0.75, 0.5625],
         u: [-0.375, -0.75, 0.5625],
+        safe: [0.0, 0.125, 0.0],
+        safety_infeasible: false,
         neighbours: vec![id("uav-2"), id("uav-3")],
         loop_period_us: 20_000,
         compute_us: 150,
@@ -374,7 +376,7 @@ pub fn estop_s() -> impl Strategy<Value = Estop> {
 }
 
 pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
-    let terms = proptest::collection::vec(vec3(), 8);
+    let terms = proptest::collection::vec(vec3(), 9);
     (
         header_s(),
         mode(),
@@ -398,6 +400,8 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
                     delta: t[5],
                     total: t[6],
                     u: t[7],
+                    safe: t[8],
+                    safety_infeasible: dropped_samples % 2 == 1,
                     neighbours,
                     loop_period_us,
                     compute_us,

@@ -30,6 +30,8 @@ pub struct AgentTimeouts {
     pub lockstep_timeout_s: f64,
     /// `staleness_s`.
     pub staleness_s: f64,
+    /// `gone_after_s`.
+    pub gone_after_s: f64,
     /// `hold_after_s`.
     pub hold_after_s: f64,
     /// `stop_after_s`.
@@ -43,6 +45,7 @@ impl Default for AgentTimeouts {
         AgentTimeouts {
             lockstep_timeout_s: 5.0,
             staleness_s: 0.5,
+            gone_after_s: 2.0,
             hold_after_s: 0.5,
             stop_after_s: 2.0,
             start_after_s: 0.5,
@@ -69,6 +72,7 @@ struct AgentFile {
     receive_loss_seed: Option<u64>,
     lockstep_timeout_s: f64,
     staleness_s: f64,
+    gone_after_s: f64,
     hold_after_s: f64,
     stop_after_s: f64,
     gains: GainsConfig,
@@ -78,6 +82,7 @@ struct AgentFile {
     ugv: Option<UgvFile>,
     #[serde(skip_serializing_if = "Option::is_none")]
     coordinator: Option<CoordinatorFile>,
+    safety: flockmesh_agent::safety::SafetyConfig,
 }
 
 /// `[coordinator]`: every UGV stands for election and, as leader, clusters
@@ -203,6 +208,7 @@ pub fn render(
         receive_loss_seed: (scenario.neighbour_loss() > 0.0).then(|| scenario.seed()),
         lockstep_timeout_s: timeouts.lockstep_timeout_s,
         staleness_s: timeouts.staleness_s,
+        gone_after_s: timeouts.gone_after_s,
         hold_after_s: timeouts.hold_after_s,
         stop_after_s: timeouts.stop_after_s,
         gains: explicit_gains(scenario.gains(agent.kind)),
@@ -237,6 +243,7 @@ pub fn render(
             }),
             _ => None,
         },
+        safety: scenario.safety(agent.kind).to_config(),
     };
     toml::to_string(&file)
 }

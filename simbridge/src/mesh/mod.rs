@@ -7,9 +7,14 @@
 //! - [`MeshMode::Lockstep`]: per tick, one session publishes goal /
 //!   obstacles / assignment (when they change), every robot's measured
 //!   state, then `sim/clock`; it waits for every roster agent's telemetry
-//!   and command of that tick (timeout: a `tick_timeout` event, missing
-//!   commands count as zero velocity). Deterministic: the trajectory equals
-//!   the pure run's.
+//!   and command of that tick. Deterministic: the trajectory equals the
+//!   pure run's, however loaded the machine is. Every rule that decides
+//!   what is computed counts ticks (an agent's failsafe ages its state in
+//!   simulated time; who is in the roster changes only at a tick the
+//!   scenario names: a kill or pause takes the agent off at once, a
+//!   restart or resume waits for it to be back). The wall clock only
+//!   bounds waiting: a tick with no progress for `tick_timeout` ends the
+//!   run with an error that names the agents and the poses it waited for.
 //! - [`MeshMode::Realtime`]: the plants advance on the wall clock every
 //!   `dt`; agents run their own timers; the latest command is applied.
 //!
@@ -19,7 +24,7 @@
 //! `alive/<id>` token, runs, and stops every child (see [`children`]);
 //! SIGINT / SIGTERM to the launcher end the run through the same path.
 //! Scenario `[[faults]]` are injected at their tick and logged as events,
-//! with what followed (agent left / rejoined the roster, tick timeouts).
+//! with what followed (agent left / rejoined the roster).
 
 pub mod agent_file;
 pub mod children;
@@ -96,12 +101,15 @@ pub struct MeshOptions {
     pub listen: Option<String>,
     /// How long to wait for every `alive/<id>` token.
     pub ready_timeout: Duration,
-    /// Lockstep: how long to wait for one tick's commands.
+    /// Lockstep: how long a tick may go without progress (no pose and no
+    /// command of the tick arriving) before the run fails.
     pub tick_timeout: Duration,
     /// SIGINT → SIGKILL grace period for children.
     pub grace: Duration,
-    /// Zenoh link lease (ms) of the simbridge and the agents it spawns.
-    pub lease_ms: u64,
+    /// Zenoh link lease (ms) of the simbridge and the agents it spawns;
+    /// `None`: [`DEFAULT_LEASE_MS`] in realtime, [`LOCKSTEP_LEASE_MS`] in
+    /// lockstep.
+    pub lease_ms: Option<u64>,
     /// Sharded pose keys with this cell size (m) in every agent file
     /// (`pose_cell_m`, realtime only); `None`: the flat layout.
     pub pose_cell_m: Option<f64>,
@@ -112,8 +120,15 @@ pub struct MeshOptions {
 /// within about a second, as on robots.
 pub const DEFAULT_LEASE_MS: u64 = 1000;
 
+/// Lockstep's lease: the roster changes only at the scenario's faults, so
+/// a lease serves only to notice a link that is really gone. A short one
+/// would let a starved machine (keep-alives not sent in time) take a live
+/// agent off the roster and change the run.
+pub const LOCKSTEP_LEASE_MS: u64 = 30_000;
+
 impl MeshOptions {
-    /// Defaults: 30 s to get ready, 5 s per tick, 2 s grace, router mode.
+    /// Defaults: 30 s to get ready, 30 s without progress in a tick, 2 s
+    /// grace, router mode.
     pub fn new(run: RunOptions, mode: MeshMode, agents: Agents) -> Self {
         MeshOptions {
             run,
@@ -122,11 +137,19 @@ impl MeshOptions {
             peer: false,
             listen: None,
             ready_timeout: Duration::from_secs(30),
-            tick_timeout: Duration::from_secs(5),
+            tick_timeout: Duration::from_secs(30),
             grace: Duration::from_secs(2),
-            lease_ms: DEFAULT_LEASE_MS,
+            lease_ms: None,
             pose_cell_m: None,
         }
+    }
+
+    /// The lease in force: the one given, else the mode's default.
+    pub fn lease(&self) -> u64 {
+        self.lease_ms.unwrap_or(match self.mode {
+            MeshMode::Lockstep => LOCKSTEP_LEASE_MS,
+            MeshMode::Realtime => DEFAULT_LEASE_MS,
+        })
     }
 }
 
@@ -160,7 +183,9 @@ pub fn default_agent_binary() -> Result<PathBuf> {
 #[derive(Debug)]
 enum Inbound {
     Cmd(String, RobotCmd),
-    Telemetry(String, Telemetry),
+    Telemetry(String, Box<Telemetry>),
+    /// Lockstep: an agent published its pose for this tick.
+    Pose(String, u64),
     Alive(String, bool),
 }
 
@@ -225,7 +250,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         connect: Vec::new(),
         listen: vec![listen.clone()],
         no_multicast_scouting: true,
-        lease_ms: Some(options.lease_ms),
+        lease_ms: Some(options.lease()),
     };
     let mut config = zargs.to_config()?;
     // Every agent connects at once; Zenoh's default of 100 pending
@@ -269,12 +294,40 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
             if let Topic::Telemetry { id } = parsed.topic {
                 if let Ok(t) = flockmesh_schemas::decode::<Telemetry>(&sample.payload().to_bytes())
                 {
-                    let _ = tx_tel.send(Inbound::Telemetry(id.into_string(), t));
+                    let _ = tx_tel.send(Inbound::Telemetry(id.into_string(), Box::new(t)));
                 }
             }
         })
         .await
         .map_err(zerr("subscribing to telemetry"))?;
+    // Lockstep: whose pose of a tick is out, to name the one a stalled
+    // tick waits for.
+    let _pose_sub = match options.mode {
+        MeshMode::Lockstep => {
+            let tx_pose = tx.clone();
+            Some(
+                session
+                    .declare_subscriber(keys.all_poses())
+                    .callback(move |sample| {
+                        let Ok(parsed) = parse_key(sample.key_expr().as_str()) else {
+                            return;
+                        };
+                        if let Topic::Pose { id } = parsed.topic {
+                            if let Ok(pose) = flockmesh_schemas::decode::<flockmesh_schemas::Pose>(
+                                &sample.payload().to_bytes(),
+                            ) {
+                                if let Stamp::Tick(t) = pose.header.stamp {
+                                    let _ = tx_pose.send(Inbound::Pose(id.into_string(), t));
+                                }
+                            }
+                        }
+                    })
+                    .await
+                    .map_err(zerr("subscribing to poses"))?,
+            )
+        }
+        MeshMode::Realtime => None,
+    };
     let tx_alive = tx.clone();
     let _alive_sub = session
         .liveliness()
@@ -298,19 +351,13 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         MeshMode::Lockstep => Timing::Lockstep,
         MeshMode::Realtime => Timing::Realtime,
     };
-    let mut timeouts = AgentTimeouts {
+    // In lockstep the agents' failsafe ages their state in simulated time,
+    // so the field's bounds hold as they are; `lockstep_timeout_s` only
+    // paces an agent's "still waiting" warning.
+    let timeouts = AgentTimeouts {
         lockstep_timeout_s: options.tick_timeout.as_secs_f64(),
         ..AgentTimeouts::default()
     };
-    if options.mode == MeshMode::Lockstep {
-        // The failsafe runs on the wall clock, but a lockstep tick of a
-        // large fleet can take longer than the field's 0.5 s hold bound:
-        // the own state is "old" only because the simulation is slow. In
-        // lockstep, hold only once a tick is late past its timeout.
-        timeouts.hold_after_s = timeouts.hold_after_s.max(timeouts.lockstep_timeout_s + 1.0);
-        timeouts.stop_after_s = timeouts.stop_after_s.max(2.0 * timeouts.hold_after_s);
-    }
-    timeouts.stop_after_s = timeouts.stop_after_s.max(timeouts.hold_after_s);
     let files = agent_file::write_all(
         &out.join("agents"),
         scenario,
@@ -344,7 +391,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 listen.clone(),
                 "--no-multicast-scouting".into(),
                 "--lease-ms".into(),
-                options.lease_ms.to_string(),
+                options.lease().to_string(),
             ]);
             // The kernel stops the agent if this process dies without
             // cleaning up (SIGKILL); see `flockmesh-agent run --help`.
@@ -425,31 +472,43 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     let result: Result<()> = async {
         while !sim.is_finished() {
             let tick = sim.tick();
-            let killed = faults
+            let fired = faults
                 .fire(tick, &mut sim, &mut children, &mut bridge)
                 .await?;
             // The simbridge knows a killed agent is gone: it leaves the
             // roster at once rather than when its token times out, so the
-            // kill lands on the same tick in every run.
-            for id in killed {
+            // kill lands on the same tick in every run. In lockstep a
+            // paused agent leaves too, and a restarted or resumed one is
+            // waited for and rejoins at the fault's tick.
+            let lockstep = options.mode == MeshMode::Lockstep;
+            for id in fired.gone(lockstep) {
                 handle_between_ticks(Inbound::Alive(id, false), &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
             }
             // Roster changes since the last tick (alive tokens).
             while let Ok(msg) = rx.try_recv() {
                 handle_between_ticks(msg, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
             }
+            if lockstep {
+                // A resumed agent whose token never went is back at once.
+                for id in &fired.resumed {
+                    if bridge.token_alive(id).await? {
+                        handle_between_ticks(Inbound::Alive(id.clone(), true), &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+                    }
+                }
+                for id in fired.restarted.iter().chain(&fired.resumed) {
+                    let wait = Rejoin { tick, timeout: options.ready_timeout, log: children.log_of(id).map(Path::to_path_buf) };
+                    rejoin(&mut rx, id, wait, &mut roster, &expected, &mut sim).await?;
+                }
+            }
             let plan = sim.begin_tick()?;
             bridge.publish_tick(&sim, &plan, options.mode).await?;
             let outputs = match options.mode {
                 MeshMode::Lockstep => {
                     bridge.publish_clock(&plan, &roster).await?;
-                    let (outputs, missing) = tokio::select! {
-                        r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout }, &mut roster, &mut sim, &expected, &mut coord_watch) => r?,
+                    let outputs = tokio::select! {
+                        r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout, children: &children }, &mut roster, &mut sim, &expected, &mut coord_watch) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
                     };
-                    if !missing.is_empty() {
-                        sim.push_external_event(EventKind::TickTimeout { missing });
-                    }
                     ordered_outputs(scenario, outputs)
                 }
                 MeshMode::Realtime => {
@@ -464,13 +523,14 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                                 for e in coord_watch.observe(&id, &t) {
                                     sim.push_external_event(e);
                                 }
-                                latest_tel.insert(id, t);
+                                latest_tel.insert(id, *t);
                             }
                             Inbound::Cmd(id, cmd) => {
                                 let yaw = yaw_of(scenario, &plan, &id);
                                 let out = output_of(&cmd, latest_tel.get(&id), yaw);
                                 latest.insert(id, out);
                             }
+                            Inbound::Pose(..) => {}
                             other => handle_between_ticks(other, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel),
                         }
                     }
@@ -558,8 +618,48 @@ fn handle_between_ticks(
                 sim.push_external_event(EventKind::AgentLeft { id });
             }
         }
-        Inbound::Cmd(..) | Inbound::Telemetry(..) => {}
+        Inbound::Cmd(..) | Inbound::Telemetry(..) | Inbound::Pose(..) => {}
     }
+}
+
+/// Where a lockstep rejoin waits: the fault's tick, the bound, the log.
+struct Rejoin {
+    tick: u64,
+    timeout: Duration,
+    log: Option<PathBuf>,
+}
+
+/// Lockstep: a restarted or resumed agent rejoins the roster at the
+/// fault's tick: this waits (at most `wait.timeout`) for its alive token.
+async fn rejoin(
+    rx: &mut mpsc::UnboundedReceiver<Inbound>,
+    agent: &str,
+    wait: Rejoin,
+    roster: &mut BTreeSet<String>,
+    expected: &BTreeSet<String>,
+    sim: &mut Simulation<'_>,
+) -> Result<()> {
+    let (mut none, mut none_tel) = (BTreeMap::new(), BTreeMap::new());
+    let deadline = tokio::time::Instant::now() + wait.timeout;
+    while !roster.contains(agent) {
+        let msg = tokio::select! {
+            biased;
+            m = rx.recv() => m,
+            _ = tokio::time::sleep_until(deadline) => {
+                let log = wait.log.as_ref().map(|l| format!("; see {}", l.display())).unwrap_or_default();
+                bail!(
+                    "lockstep tick {}: agent {agent} is not back {:.1} s after its restart or                      resume (no alive token){log}",
+                    wait.tick,
+                    wait.timeout.as_secs_f64()
+                );
+            }
+        };
+        match msg {
+            None => bail!("the Zenoh session closed"),
+            Some(m) => handle_between_ticks(m, roster, expected, sim, &mut none, &mut none_tel),
+        }
+    }
+    Ok(())
 }
 
 /// One output per agent in id order; absent agents hold.
@@ -609,6 +709,8 @@ fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>, yaw_rad: f64) -> Age
             u: Vec3::new(t.u[0], t.u[1], t.u[2]),
             world_velocity,
             neighbours: t.neighbours.iter().map(|n| n.as_str().into()).collect(),
+            safe: Vec3::from(t.safe),
+            infeasible: t.safety_infeasible,
         },
         None => AgentOutput {
             world_velocity,
@@ -617,16 +719,21 @@ fn output_of(cmd: &RobotCmd, telemetry: Option<&Telemetry>, yaw_rad: f64) -> Age
     }
 }
 
-/// Lockstep: waits for the telemetry and command of `plan.tick` from every
-/// roster id; returns the outputs and the ids still missing at timeout.
-/// What a lockstep tick waits with: the scenario, the tick's plan, the
-/// timeout.
+/// What a lockstep tick waits with: the scenario, the tick's plan, how
+/// long it may go without progress, the agents' logs for the error.
 struct TickWait<'a> {
     scenario: &'a Scenario,
     plan: &'a TickPlan,
     timeout: Duration,
+    children: &'a Children,
 }
 
+/// Lockstep: waits for the telemetry and command of `plan.tick` from every
+/// roster id and returns the outputs. Every pose or command of the tick
+/// is progress; `timeout` without any fails the run, naming the agents
+/// whose command is missing and whose pose of the tick never came (the
+/// one the others wait for). A tick never goes on without somebody: that
+/// would be another simulation, not a slower one.
 async fn collect_tick(
     rx: &mut mpsc::UnboundedReceiver<Inbound>,
     wait: TickWait<'_>,
@@ -634,37 +741,59 @@ async fn collect_tick(
     sim: &mut Simulation<'_>,
     expected: &BTreeSet<String>,
     coord_watch: &mut watch::CoordWatch,
-) -> Result<(BTreeMap<String, AgentOutput>, Vec<String>)> {
+) -> Result<BTreeMap<String, AgentOutput>> {
     let TickWait {
         scenario,
         plan,
         timeout,
+        children,
     } = wait;
     let mut waiting: BTreeSet<String> = roster.clone();
+    let mut no_pose: BTreeSet<String> = roster.clone();
     let mut telemetry: BTreeMap<String, Telemetry> = BTreeMap::new();
     let mut outputs = BTreeMap::new();
     let mut changes = Vec::new();
-    let deadline = tokio::time::Instant::now() + timeout;
+    let mut deadline = tokio::time::Instant::now() + timeout;
     let stamp = Stamp::Tick(plan.tick);
     while !waiting.is_empty() {
+        // Biased: what has arrived counts before the deadline does, so a
+        // process that was itself not scheduled for a while does not time
+        // out on messages waiting in its queue.
         let msg = tokio::select! {
+            biased;
             m = rx.recv() => m,
-            _ = tokio::time::sleep_until(deadline) => break,
+            _ = tokio::time::sleep_until(deadline) => {
+                bail!("{}", stall_message(plan.tick, timeout, &waiting, &no_pose, children));
+            }
         };
         match msg {
             None => bail!("the Zenoh session closed"),
             Some(Inbound::Telemetry(id, t)) if t.header.stamp == stamp => {
-                telemetry.insert(id, t);
+                telemetry.insert(id, *t);
+            }
+            Some(Inbound::Pose(id, t)) if t == plan.tick => {
+                no_pose.remove(&id);
+                deadline = tokio::time::Instant::now() + timeout;
             }
             Some(Inbound::Cmd(id, cmd)) if cmd.tick == plan.tick && waiting.contains(&id) => {
                 let yaw = yaw_of(scenario, plan, &id);
                 outputs.insert(id.clone(), output_of(&cmd, telemetry.get(&id), yaw));
                 waiting.remove(&id);
+                deadline = tokio::time::Instant::now() + timeout;
             }
             Some(Inbound::Alive(id, up)) => {
-                // Gone mid-tick: stop waiting for it.
-                if !up {
-                    waiting.remove(&id);
+                if !up && waiting.contains(&id) {
+                    // A roster agent of this tick is gone without a fault
+                    // saying so: the others wait for its pose in vain.
+                    let log = children
+                        .log_of(&id)
+                        .map(|l| format!("; see {}", l.display()))
+                        .unwrap_or_default();
+                    bail!(
+                        "lockstep tick {}: agent {id} left the mesh during the tick (its alive \
+                         token is gone) without a scenario fault{log}",
+                        plan.tick
+                    );
                 }
                 changes.push((id, up));
             }
@@ -677,7 +806,6 @@ async fn collect_tick(
             sim.push_external_event(e);
         }
     }
-    let missing: Vec<String> = waiting.into_iter().collect();
     // This tick's roster is already on the wire: the changes apply from the
     // next tick on, in arrival order.
     let (mut none, mut none_tel) = (BTreeMap::new(), BTreeMap::new());
@@ -691,7 +819,44 @@ async fn collect_tick(
             &mut none_tel,
         );
     }
-    Ok((outputs, missing))
+    Ok(outputs)
+}
+
+/// The error of a lockstep tick that made no progress for `timeout`.
+fn stall_message(
+    tick: u64,
+    timeout: Duration,
+    waiting: &BTreeSet<String>,
+    no_pose: &BTreeSet<String>,
+    children: &Children,
+) -> String {
+    let list = |ids: &BTreeSet<String>| {
+        let shown: Vec<&str> = ids.iter().take(12).map(String::as_str).collect();
+        let more = ids.len().saturating_sub(shown.len());
+        let mut text = shown.join(", ");
+        if more > 0 {
+            text.push_str(&format!(" and {more} more"));
+        }
+        text
+    };
+    let mut text = format!(
+        "lockstep tick {tick} made no progress for {:.1} s (--tick-timeout): no command from {} \
+         of the roster ({})",
+        timeout.as_secs_f64(),
+        waiting.len(),
+        list(waiting)
+    );
+    if !no_pose.is_empty() {
+        text.push_str(&format!(
+            "; no pose of the tick from {} (every neighbour waits for it)",
+            list(no_pose)
+        ));
+    }
+    let first = no_pose.iter().chain(waiting).next();
+    if let Some(log) = first.and_then(|id| children.log_of(id)) {
+        text.push_str(&format!("; see {}", log.display()));
+    }
+    text
 }
 
 /// The law's terms as a telemetry sample carries them.
@@ -748,7 +913,7 @@ struct Bridge<'a> {
     ids: Vec<AgentId>,
     obstacle_ids: Vec<ObstacleId>,
     last_goal: Option<Option<crate::scenario::GoalPoint>>,
-    last_obstacles: Option<Vec<ObstacleGeometry>>,
+    last_obstacles: Option<(Vec<ObstacleGeometry>, Vec<Vec3>)>,
     seq: u64,
 }
 
@@ -837,12 +1002,14 @@ impl<'a> Bridge<'a> {
             }
             self.last_goal = Some(plan.goal);
         }
-        if self.last_obstacles.as_ref() != Some(&plan.obstacles) {
+        let now = (plan.obstacles.clone(), plan.obstacle_velocities.clone());
+        if self.last_obstacles.as_ref() != Some(&now) {
             let obstacles = plan
                 .obstacles
                 .iter()
                 .zip(&self.obstacle_ids)
-                .map(|(g, oid)| WireObstacle {
+                .zip(&plan.obstacle_velocities)
+                .map(|((g, oid), w)| WireObstacle {
                     id: oid.clone(),
                     shape: match g {
                         ObstacleGeometry::Sphere { centre, radius } => Shape::Sphere {
@@ -854,7 +1021,7 @@ impl<'a> Bridge<'a> {
                             normal: arr(normal),
                         },
                     },
-                    velocity: [0.0; 3],
+                    velocity: arr(w),
                 })
                 .collect();
             let msg = WireObstacles {
@@ -862,7 +1029,7 @@ impl<'a> Bridge<'a> {
                 obstacles,
             };
             self.put(self.keys.obstacles(), &msg).await?;
-            self.last_obstacles = Some(plan.obstacles.clone());
+            self.last_obstacles = Some(now);
         }
         let infos = sim.agent_infos();
         for (i, info) in infos.iter().enumerate() {
@@ -881,6 +1048,21 @@ impl<'a> Bridge<'a> {
             self.put(self.keys.robot_state(&self.ids[i]), &msg).await?;
         }
         Ok(())
+    }
+
+    /// Whether `agent`'s alive token is up now (asked of the mesh).
+    async fn token_alive(&self, agent: &str) -> Result<bool> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(self.keys.alive(&id(agent)?))
+            .await
+            .map_err(|e| anyhow!("asking for {agent}'s alive token: {e}"))?;
+        let mut alive = false;
+        while let Ok(reply) = replies.recv_async().await {
+            alive |= reply.result().is_ok();
+        }
+        Ok(alive)
     }
 
     /// Step 3 of a lockstep tick.
@@ -910,6 +1092,34 @@ impl<'a> Bridge<'a> {
     }
 }
 
+/// What the faults of one tick did to the roster.
+#[derive(Debug, Default)]
+struct Fired {
+    /// Killed agents.
+    killed: Vec<String>,
+    /// Paused agents.
+    paused: Vec<String>,
+    /// Restarted agents.
+    restarted: Vec<String>,
+    /// Resumed agents.
+    resumed: Vec<String>,
+}
+
+impl Fired {
+    /// The agents that leave the roster now: the killed, and in lockstep
+    /// also the paused and the restarted (whose old process is gone; in
+    /// realtime a paused agent stays until its lease runs out, as on a
+    /// robot).
+    fn gone(&self, lockstep: bool) -> Vec<String> {
+        let mut gone = self.killed.clone();
+        if lockstep {
+            gone.extend(self.paused.iter().cloned());
+            gone.extend(self.restarted.iter().cloned());
+        }
+        gone
+    }
+}
+
 /// The scenario's `[[faults]]`, fired at their tick in file order.
 struct Faults {
     pending: Vec<crate::scenario::FaultSpec>,
@@ -924,15 +1134,15 @@ impl Faults {
         }
     }
 
-    /// Fires the faults due at `tick`; returns the ids it killed.
+    /// Fires the faults due at `tick`; returns what they did to the roster.
     async fn fire(
         &mut self,
         tick: u64,
         sim: &mut Simulation<'_>,
         children: &mut Children,
         bridge: &mut Bridge<'_>,
-    ) -> Result<Vec<String>> {
-        let mut killed = Vec::new();
+    ) -> Result<Fired> {
+        let mut fired = Fired::default();
         let (now, later): (Vec<_>, Vec<_>) = std::mem::take(&mut self.pending)
             .into_iter()
             .partition(|f| f.tick <= tick);
@@ -941,21 +1151,24 @@ impl Faults {
             let (name, agent, key, count) = match &fault.action {
                 FaultAction::Kill { agent } => {
                     children.kill_now(agent);
-                    killed.push(agent.clone());
+                    fired.killed.push(agent.clone());
                     ("kill", Some(agent.clone()), None, None)
                 }
                 FaultAction::Restart { agent } => {
                     children.restart(agent).with_context(|| {
                         format!("fault at t = {} s: restart {agent}", fault.t_s)
                     })?;
+                    fired.restarted.push(agent.clone());
                     ("restart", Some(agent.clone()), None, None)
                 }
                 FaultAction::Pause { agent } => {
                     children.signal(agent, Signal::SIGSTOP);
+                    fired.paused.push(agent.clone());
                     ("pause", Some(agent.clone()), None, None)
                 }
                 FaultAction::Resume { agent } => {
                     children.signal(agent, Signal::SIGCONT);
+                    fired.resumed.push(agent.clone());
                     ("resume", Some(agent.clone()), None, None)
                 }
                 FaultAction::Garbage { agent, key, count } => {
@@ -992,6 +1205,6 @@ impl Faults {
                 count,
             });
         }
-        Ok(killed)
+        Ok(fired)
     }
 }

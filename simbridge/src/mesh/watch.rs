@@ -76,6 +76,8 @@ mod tests {
             delta: [0.0; 3],
             total: [0.0; 3],
             u: [0.0; 3],
+            safe: [0.0; 3],
+            safety_infeasible: false,
             neighbours: Vec::new(),
             loop_period_us: 0,
             compute_us: 0,

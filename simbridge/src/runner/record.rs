@@ -42,6 +42,10 @@ pub struct AgentRecord {
     /// Ids of the neighbours the law used, in id order (a UGV's only
     /// possible neighbour is its virtual `cluster-<ugv>` agent).
     pub neighbours: Vec<Arc<str>>,
+    /// The safety filter's correction of the velocity setpoint (m/s).
+    pub safe: Vec3,
+    /// The filter found the constraints infeasible and braked.
+    pub infeasible: bool,
 }
 
 /// The cluster one UGV follows at one tick.
@@ -181,16 +185,16 @@ pub enum EventKind {
         /// The agent.
         id: String,
     },
+    /// The safety filter found no command meeting every constraint and
+    /// braked the robot (the first tick of each such episode).
+    SafetyInfeasible {
+        /// The agent.
+        agent: String,
+    },
     /// An agent's `alive/<id>` token came back: it re-entered the roster.
     AgentJoined {
         /// The agent.
         id: String,
-    },
-    /// The lockstep wait for this tick's commands timed out; the missing
-    /// agents' commands count as zero velocity.
-    TickTimeout {
-        /// The roster ids whose command did not arrive.
-        missing: Vec<String>,
     },
     /// Mesh runs: a UGV follows a different assignment than before (from
     /// its telemetry): the election term and leader it came from.

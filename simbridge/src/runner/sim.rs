@@ -26,6 +26,7 @@ use std::sync::Arc;
 
 use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
 use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
+use flockmesh_agent::safety::SafetyView;
 use flockmesh_agent::step::{Controller, ControllerState, Geofence, Limits, RobotKind, StepInput};
 use flockmesh_coordinator::clustering::{
     ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
@@ -148,6 +149,11 @@ pub struct Simulation<'s> {
     delivered: Option<Vec<(Vec3, Vec3)>>,
     /// Draws which updates are lost (`neighbour_loss`), id order per tick.
     loss_rng: rand_chacha::ChaCha8Rng,
+    /// Per agent, ticks since its view was last refreshed (lossy updates).
+    stale_ticks: Vec<u64>,
+    /// Per agent, whether its last step found the safety constraints
+    /// infeasible (for the `safety_infeasible` event on each new episode).
+    infeasible: Vec<bool>,
     goal_index: Option<usize>,
     /// Per obstacle, the number of knots already announced.
     knots_reached: Vec<usize>,
@@ -207,6 +213,10 @@ pub struct TickPlan {
     pub cluster_update: Option<ClusterUpdateRecord>,
     /// The neighbour view (measured states `neighbour_delay_ticks` old).
     view: Vec<(Vec3, Vec3)>,
+    /// How old each agent's state in the view is (s).
+    view_age_s: Vec<f64>,
+    /// Each obstacle's velocity (m/s), scenario order.
+    pub obstacle_velocities: Vec<Vec3>,
     /// Per UGV: its coupling inputs (`None`: empty cluster, hold).
     ugv_inputs: Vec<Option<UgvStepInputs>>,
 }
@@ -222,6 +232,11 @@ pub struct AgentOutput {
     pub world_velocity: Vec3,
     /// Ids of the neighbours the law used.
     pub neighbours: Vec<Arc<str>>,
+    /// The safety filter's correction of the velocity setpoint (m/s).
+    pub safe: Vec3,
+    /// The filter found no command meeting every constraint: the robot
+    /// braked.
+    pub infeasible: bool,
 }
 
 impl AgentOutput {
@@ -233,6 +248,20 @@ impl AgentOutput {
             u: Vec3::zeros(),
             world_velocity: Vec3::zeros(),
             neighbours: Vec::new(),
+            safe: Vec3::zeros(),
+            infeasible: false,
+        }
+    }
+
+    /// The output of one control step.
+    pub fn of_step(out: flockmesh_agent::step::StepOutput) -> Self {
+        AgentOutput {
+            terms: out.terms,
+            u: out.u,
+            world_velocity: out.command.world_velocity,
+            neighbours: out.neighbours_used,
+            safe: out.safety.correction,
+            infeasible: out.safety.infeasible,
         }
     }
 }
@@ -278,6 +307,7 @@ impl<'s> Simulation<'s> {
                         scenario.formation().formation.clone(),
                         limits(scenario.limits(AgentKind::Uav)),
                     )
+                    .with_safety(scenario.safety(AgentKind::Uav).clone())
                     .with_state(ControllerState {
                         velocity_setpoint: spec.p,
                         ..ControllerState::default()
@@ -302,7 +332,8 @@ impl<'s> Simulation<'s> {
                         scenario.gains_ugv().clone(),
                         formation,
                         limits(scenario.limits(AgentKind::Ugv)),
-                    );
+                    )
+                    .with_safety(scenario.safety(AgentKind::Ugv).clone());
                     ugvs.push(UgvState {
                         agent: index,
                         members: Vec::new(),
@@ -345,6 +376,8 @@ impl<'s> Simulation<'s> {
             history: std::collections::VecDeque::new(),
             delivered: None,
             loss_rng: rand::SeedableRng::seed_from_u64(scenario.seed() ^ LOSS_SEED_SALT),
+            stale_ticks: vec![0; scenario.agents().len()],
+            infeasible: vec![false; scenario.agents().len()],
             goal_index: None,
             knots_reached: vec![1; scenario.obstacles().len()],
             events,
@@ -493,16 +526,40 @@ impl<'s> Simulation<'s> {
             Some(last) if loss > 0.0 => delayed
                 .iter()
                 .zip(last)
-                .map(|(&fresh, last)| {
+                .zip(&mut self.stale_ticks)
+                .map(|((&fresh, last), stale)| {
                     if rand::Rng::random_bool(&mut self.loss_rng, loss) {
+                        *stale += 1;
                         last
                     } else {
+                        *stale = 0;
                         fresh
                     }
                 })
                 .collect(),
             _ => delayed,
         };
+        // How old each agent's view is (s): the delay (fewer ticks while
+        // the history fills) plus the ticks its updates were lost.
+        let delay_ticks = if delay == 0 { 0 } else { self.history.len() };
+        let view_age_s: Vec<f64> = self
+            .stale_ticks
+            .iter()
+            .map(|&s| (delay_ticks as u64 + s) as f64 * scenario.dt_s())
+            .collect();
+        // Obstacle velocities (moving spheres), by the track's next tick.
+        let obstacle_velocities: Vec<Vec3> = scenario
+            .obstacles()
+            .iter()
+            .map(|o| match &o.track {
+                // A track that jumps has no velocity to predict with.
+                Some(track) if track.interpolate => {
+                    let next = track.centre_at(tick + 1, scenario.time_of(tick + 1));
+                    (next - track.centre_at(tick, t)) / scenario.dt_s()
+                }
+                _ => Vec3::zeros(),
+            })
+            .collect();
         if loss > 0.0 {
             self.delivered = Some(view.clone());
         }
@@ -631,6 +688,8 @@ impl<'s> Simulation<'s> {
             clusters,
             cluster_update,
             view,
+            view_age_s,
+            obstacle_velocities,
             ugv_inputs,
         })
     }
@@ -643,10 +702,31 @@ impl<'s> Simulation<'s> {
         let (tick, t) = (plan.tick, plan.t);
         let view = &plan.view;
 
-        // 4. UAV neighbour candidates over the view.
+        // 4. UAV neighbour candidates over the view, and for the safety
+        // filter every UAV within its horizon (it guards against robots
+        // the law does not count, e.g. of another group).
         let uav_points: Vec<Vec3> = self.uavs.iter().map(|&i| view[i].0).collect();
         let r_uav = scenario.gains_uav().r;
         let grid = SpatialGrid::build(r_uav, &uav_points);
+        let max_age = plan.view_age_s.iter().copied().fold(0.0, f64::max);
+        let horizon_uav = scenario.safety(AgentKind::Uav).horizon_m(
+            RobotKind::Uav,
+            scenario.limits(AgentKind::Uav).max_speed,
+            max_age,
+        );
+        let other = |a: usize| flockmesh_agent::safety::Other {
+            q: view[a].0,
+            p: view[a].1,
+            age_s: plan.view_age_s[a],
+            // Lost updates keep the last delivered state, never for a
+            // staleness bound at the study's loss rates (0.3^25 per tick).
+            lost: false,
+        };
+        let ugv_others: Vec<(usize, flockmesh_agent::safety::Other)> = self
+            .ugvs
+            .iter()
+            .map(|u| (u.agent, other(u.agent)))
+            .collect();
 
         // 6. Controllers, in id order, on this instant's inputs.
         let orientation = scenario.orientation().map(|o| OrientationRef {
@@ -686,6 +766,16 @@ impl<'s> Simulation<'s> {
                             }
                         })
                         .collect();
+                    let others: Vec<flockmesh_agent::safety::Other> =
+                        match scenario.safety(AgentKind::Uav).enabled {
+                            true => grid
+                                .query(&uav_points, mq, horizon_uav)
+                                .into_iter()
+                                .filter(|&j| j != me)
+                                .map(|j| other(self.uavs[j]))
+                                .collect(),
+                            false => Vec::new(),
+                        };
                     let agent = &mut self.agents[i];
                     let input = StepInput {
                         id: &agent.id,
@@ -696,17 +786,17 @@ impl<'s> Simulation<'s> {
                         obstacles: &plan.law_obstacles,
                         goal: law_goal.as_ref(),
                         orientation: orientation.as_ref(),
+                        safety: SafetyView {
+                            others: &others,
+                            obstacles: None,
+                            obstacle_velocities: &plan.obstacle_velocities,
+                        },
                     };
                     let out = agent
                         .controller
                         .step(&input, dt)
                         .map_err(|e| fail(&agent.id, e))?;
-                    outputs.push(AgentOutput {
-                        terms: out.terms,
-                        u: out.u,
-                        world_velocity: out.command.world_velocity,
-                        neighbours: out.neighbours_used,
-                    });
+                    outputs.push(AgentOutput::of_step(out));
                 }
                 AgentKind::Ugv => {
                     let n = ugv_cursor;
@@ -718,6 +808,13 @@ impl<'s> Simulation<'s> {
                     };
                     let mut obstacles = plan.law_obstacles.clone();
                     obstacles.extend(coupled.obstacles.iter().cloned());
+                    // The other UGVs, as the filter's robots (the coupling's
+                    // peer spheres are the law's obstacles).
+                    let peers: Vec<flockmesh_agent::safety::Other> = ugv_others
+                        .iter()
+                        .filter(|(a, _)| *a != i)
+                        .map(|(_, o)| *o)
+                        .collect();
                     let agent = &mut self.agents[i];
                     let input = StepInput {
                         id: &agent.id,
@@ -728,17 +825,17 @@ impl<'s> Simulation<'s> {
                         obstacles: &obstacles,
                         goal: None,
                         orientation: Some(&coupled.orientation),
+                        safety: SafetyView {
+                            others: &peers,
+                            obstacles: Some(&plan.law_obstacles),
+                            obstacle_velocities: &plan.obstacle_velocities,
+                        },
                     };
                     let out = agent
                         .controller
                         .step(&input, dt)
                         .map_err(|e| fail(&agent.id, e))?;
-                    outputs.push(AgentOutput {
-                        terms: out.terms,
-                        u: out.u,
-                        world_velocity: out.command.world_velocity,
-                        neighbours: out.neighbours_used,
-                    });
+                    outputs.push(AgentOutput::of_step(out));
                 }
             }
         }
@@ -752,8 +849,15 @@ impl<'s> Simulation<'s> {
         let dt = self.scenario.dt_s();
         let mut outputs = outputs.into_iter();
         let mut records = Vec::with_capacity(self.agents.len());
+        let mut infeasible_events = Vec::new();
         for (i, agent) in self.agents.iter_mut().enumerate() {
             let out = outputs.next().unwrap_or_else(AgentOutput::hold);
+            if out.infeasible && !self.infeasible[i] {
+                infeasible_events.push(EventKind::SafetyInfeasible {
+                    agent: agent.id.to_string(),
+                });
+            }
+            self.infeasible[i] = out.infeasible;
             match &mut agent.plant {
                 Plant::Uav(m) => m.step(out.world_velocity),
                 Plant::Ugv(m) => m.step(out.world_velocity, dt),
@@ -769,7 +873,12 @@ impl<'s> Simulation<'s> {
                 u: out.u,
                 world_velocity: out.world_velocity,
                 neighbours: out.neighbours,
+                safe: out.safe,
+                infeasible: out.infeasible,
             });
+        }
+        for kind in infeasible_events {
+            self.push_event(plan.t, kind);
         }
         let delay = self.scenario.neighbour_delay_ticks();
         if delay > 0 {

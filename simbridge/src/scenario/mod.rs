@@ -462,6 +462,8 @@ pub struct Scenario {
     noise: Option<NoiseSpec>,
     limits_uav: LimitsSpec,
     limits_ugv: LimitsSpec,
+    safety_uav: flockmesh_agent::safety::SafetyParams,
+    safety_ugv: flockmesh_agent::safety::SafetyParams,
     models: ModelsSpec,
     expect: ExpectSpec,
     faults: Vec<FaultSpec>,
@@ -668,6 +670,23 @@ impl Scenario {
             AgentKind::Ugv => &self.limits_ugv,
         }
     }
+
+    /// The safety filter's settings for `kind` (`[safety]`).
+    pub fn safety(&self, kind: AgentKind) -> &flockmesh_agent::safety::SafetyParams {
+        match kind {
+            AgentKind::Uav => &self.safety_uav,
+            AgentKind::Ugv => &self.safety_ugv,
+        }
+    }
+
+    /// The same with the filter switched off or on (`--no-safety`, and the
+    /// both-ways comparisons of docs/thesis-reproduction.md).
+    pub fn with_safety_enabled(mut self, enabled: bool) -> Scenario {
+        self.safety_uav.enabled = enabled;
+        self.safety_ugv.enabled = enabled;
+        self
+    }
+
     /// `[models]`.
     pub fn models(&self) -> &ModelsSpec {
         &self.models

@@ -10,6 +10,7 @@
 use std::collections::BTreeMap;
 
 use flockmesh_agent::law::params::GainsConfig;
+use flockmesh_agent::safety::SafetyConfig;
 use serde::Deserialize;
 
 /// The whole file.
@@ -49,6 +50,9 @@ pub struct RawScenario {
     /// `[[faults]]`: faults injected in mesh runs (ignored by pure runs).
     #[serde(default)]
     pub faults: Vec<RawFault>,
+    /// `[safety]`: the safety filter (on by default).
+    #[serde(default)]
+    pub safety: SafetyConfig,
 }
 
 /// One `[[faults]]` entry.

@@ -46,8 +46,19 @@ pub struct ResolvedScenario {
     pub limits: ResolvedLimitsByKind,
     /// Plant models.
     pub models: ResolvedModels,
+    /// The safety filter per kind.
+    pub safety: ResolvedSafety,
     /// The expectations to check.
     pub expect: ExpectSpec,
+}
+
+/// `safety`: the filter's settings, per kind (the lag differs).
+#[derive(Debug, Clone, Serialize)]
+pub struct ResolvedSafety {
+    /// UAVs.
+    pub uav: flockmesh_agent::safety::SafetyParams,
+    /// UGVs.
+    pub ugv: flockmesh_agent::safety::SafetyParams,
 }
 
 /// `scenario`.
@@ -415,6 +426,10 @@ impl Scenario {
             models: ResolvedModels {
                 uav: self.models.uav,
                 ugv: self.models.ugv,
+            },
+            safety: ResolvedSafety {
+                uav: self.safety_uav.clone(),
+                ugv: self.safety_ugv.clone(),
             },
             expect: self.expect,
         }

@@ -272,6 +272,8 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         }),
     };
 
+    let safety_uav = safety(&ctx, &raw.safety, flockmesh_agent::step::RobotKind::Uav)?;
+    let safety_ugv = safety(&ctx, &raw.safety, flockmesh_agent::step::RobotKind::Ugv)?;
     let limits_uav = limits(&ctx, "limits.uav", &raw.limits.uav)?;
     let limits_ugv = limits(&ctx, "limits.ugv", &raw.limits.ugv)?;
     for (index, agent) in raw.agents.iter().enumerate() {
@@ -334,9 +336,29 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         noise,
         limits_uav,
         limits_ugv,
+        safety_uav,
+        safety_ugv,
         models,
         expect,
         faults,
+    })
+}
+
+/// `[safety]`, resolved for one kind of robot.
+fn safety(
+    ctx: &Ctx,
+    raw: &flockmesh_agent::safety::SafetyConfig,
+    kind: flockmesh_agent::step::RobotKind,
+) -> Result<flockmesh_agent::safety::SafetyParams, ScenarioError> {
+    use flockmesh_agent::law::LawError;
+    raw.resolve(kind, "safety").map_err(|e| match e {
+        LawError::Invalid {
+            field,
+            value,
+            requirement,
+        } => ctx.invalid(field, num(value), requirement),
+        LawError::NonFinite { field } => ctx.invalid(field, "non-finite", "must be finite"),
+        other => ctx.structure("safety", other.to_string()),
     })
 }
 
