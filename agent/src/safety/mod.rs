@@ -41,7 +41,11 @@
 //!
 //! Both robots run it, each taking half of the responsibility (Wang, Ames,
 //! Egerstedt 2017's reciprocal barrier certificates), so together
-//! `ḣ ≥ −κh`: `h` never falls below zero. A robot not heard for longer
+//! `ḣ ≥ −κh`: `h` never falls below zero. The age term is a band of
+//! uncertainty, not a body: a robot inside it (the band grew while the
+//! state aged) keeps `∇h·v ≥ 0` — it may not close in but is not shoved
+//! out; only a breach of the certain part (`D + margin`) is repaired at
+//! the barrier's rate. A robot not heard for longer
 //! than the staleness bound may no longer see this one: it stays an
 //! obstacle at its last position, with the margin it had when it was
 //! lost, and this robot takes all of the responsibility (`∇h·v ≥ −κh`)
