@@ -642,7 +642,11 @@ pub fn render_table(e: &Explanation) -> String {
     };
     let _ = writeln!(s, "agent {}  kind {}  dt {} s", e.id, kind, num(e.dt));
     let g = &e.gains;
-    let _ = writeln!(s, "\ngains (resolved)");
+    let law = match g.law {
+        crate::law::Law::Thesis => "thesis",
+        crate::law::Law::Flockmesh => "flockmesh",
+    };
+    let _ = writeln!(s, "\ngains (resolved; law {law})");
     let _ = writeln!(
         s,
         "  c1_alpha {}  c2_alpha {}  c3_alpha {}  c1_beta {}  c2_beta {}",
@@ -719,16 +723,24 @@ pub fn render_table(e: &Explanation) -> String {
         "\nneighbours (sorted by id; used = within r = {})",
         num(g.r)
     );
+    // The product law's pair force f(s) and consensus weight w_ij sit in
+    // the thesis's φ_α and a_ij columns.
+    let (force, weight) = match g.law {
+        crate::law::Law::Thesis => ("phi_alpha", "a_ij"),
+        crate::law::Law::Flockmesh => ("pair_f", "w_ij"),
+    };
     let _ = writeln!(
         s,
         "  {:<12} {:>9} {:>9} {:>10} {:>9} status",
-        "id", "dist", "d_ij", "phi_alpha", "a_ij"
+        "id", "dist", "d_ij", force, weight
     );
     for n in &e.neighbours {
-        let status = match n.status {
-            crate::law::NeighbourStatus::Used => "used",
-            crate::law::NeighbourStatus::OutOfRange => "out of range",
-            crate::law::NeighbourStatus::IsSelf => "self (skipped)",
+        let status = match (n.status, n.skeleton_edge) {
+            (crate::law::NeighbourStatus::Used, Some(true)) => "used (skeleton edge)",
+            (crate::law::NeighbourStatus::Used, Some(false)) => "used (no edge: repels only)",
+            (crate::law::NeighbourStatus::Used, None) => "used",
+            (crate::law::NeighbourStatus::OutOfRange, _) => "out of range",
+            (crate::law::NeighbourStatus::IsSelf, _) => "self (skipped)",
         };
         let _ = writeln!(
             s,

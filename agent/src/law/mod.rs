@@ -12,9 +12,12 @@
 //! - [`formation`]: desired distances (lattice or shape template);
 //! - [`obstacle`]: β-agents of spheres and walls;
 //! - [`terms`]: [`compute_terms`], which sums grad, cons, int, beta, gamma
-//!   and delta for one agent.
+//!   and delta for one agent;
+//! - [`lattice`]: the product law's α part (`law = "flockmesh"`), in the
+//!   same term slots.
 
 pub mod formation;
+pub mod lattice;
 pub mod obstacle;
 pub mod params;
 pub mod shared_id;
@@ -23,7 +26,7 @@ pub mod terms;
 
 pub use formation::Formation;
 pub use obstacle::{BetaAgent, Obstacle};
-pub use params::{Gains, GainsConfig, NavigationForm, ParamError};
+pub use params::{Gains, GainsConfig, Law, NavigationForm, ParamError};
 pub use terms::{
     compute_terms, compute_terms_with_report, LawReport, NeighbourReport, NeighbourStatus,
     ObstacleReport, OrientationReport,

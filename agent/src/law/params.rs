@@ -9,6 +9,10 @@
 //! Defaults are the thesis's Table 6.1 (c1α 0.2, c3α 0.09, c1γ 0.25, k 7,
 //! hα 0.2, a = b = 5, ε 0.1, d 0.5 m) plus its ROS configuration (c1β 0.3,
 //! c2γ 0.2); c1δ defaults to 0 (orientation off), hβ to 0.9, ratio to 0.8.
+//! `law = "flockmesh"` changes the α defaults to the product law's (c1α
+//! 0.5 s⁻² in units of d, c2α 3 s⁻¹, c3α 0; [`super::lattice`]), whose
+//! terms mean something else: a file that sets `law` should set its α
+//! gains for that law.
 //!
 //! Derivations, each applied only when the value is not given:
 //! - `c2_alpha = 2√c1_alpha`, `c2_beta = 2√c1_beta` (Olfati-Saber's rule);
@@ -20,6 +24,20 @@
 //!   d 0.9, which only makes sense that way).
 
 use serde::{Deserialize, Serialize};
+
+/// Which control law an agent runs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// The thesis's law (DESIGN.md §3), reproduced exactly.
+    #[default]
+    Thesis,
+    /// The product law ([`super::lattice`]): a β-skeleton lattice with a
+    /// repulsion that does not vanish at contact, bounded attraction and
+    /// degree-normalised velocity consensus, in units of `d`; no integral
+    /// on a lattice.
+    Flockmesh,
+}
 
 /// Which navigation feedback `u_γ` uses.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
@@ -38,6 +56,8 @@ pub enum NavigationForm {
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainsConfig {
+    /// The law: `"thesis"` (the default) or `"flockmesh"`.
+    pub law: Option<Law>,
     /// Formation (gradient) gain c1α.
     pub c1_alpha: Option<f64>,
     /// Formation consensus (velocity matching) gain c2α.
@@ -89,6 +109,8 @@ pub struct GainsConfig {
 /// reading, and [`Gains::validate`] re-checks a hand-edited value.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Gains {
+    /// The law.
+    pub law: Law,
     /// Formation (gradient) gain c1α.
     pub c1_alpha: f64,
     /// Formation consensus gain c2α.
@@ -165,6 +187,11 @@ mod defaults {
     pub const D: f64 = 0.5;
     pub const K: f64 = 7.0;
     pub const RATIO: f64 = 0.8;
+    /// The product law's lattice stiffness (1/s², in units of d) and
+    /// consensus gain (1/s); it has no integral on a lattice.
+    pub const FLOCKMESH_C1_ALPHA: f64 = 0.5;
+    pub const FLOCKMESH_C2_ALPHA: f64 = 3.0;
+    pub const FLOCKMESH_C3_ALPHA: f64 = 0.0;
 }
 
 fn invalid(field: &'static str, value: f64, requirement: impl Into<String>) -> ParamError {
@@ -208,7 +235,12 @@ impl GainsConfig {
     /// error names the field the user wrote (`c1_alpha = -1: ...`), not the
     /// derived one.
     pub fn resolve(&self) -> Result<Gains, ParamError> {
-        let c1_alpha = self.c1_alpha.unwrap_or(defaults::C1_ALPHA);
+        let law = self.law.unwrap_or_default();
+        let (c1_default, c3_default) = match law {
+            Law::Thesis => (defaults::C1_ALPHA, defaults::C3_ALPHA),
+            Law::Flockmesh => (defaults::FLOCKMESH_C1_ALPHA, defaults::FLOCKMESH_C3_ALPHA),
+        };
+        let c1_alpha = self.c1_alpha.unwrap_or(c1_default);
         non_negative("c1_alpha", c1_alpha)?;
         let c1_beta = self.c1_beta.unwrap_or(defaults::C1_BETA);
         non_negative("c1_beta", c1_beta)?;
@@ -221,10 +253,15 @@ impl GainsConfig {
         let d_obs = self.d_obs.unwrap_or(ratio * d);
         positive("d_obs", d_obs)?;
 
+        let c2_default = match law {
+            Law::Thesis => 2.0 * c1_alpha.sqrt(),
+            Law::Flockmesh => defaults::FLOCKMESH_C2_ALPHA,
+        };
         let gains = Gains {
+            law,
             c1_alpha,
-            c2_alpha: self.c2_alpha.unwrap_or(2.0 * c1_alpha.sqrt()),
-            c3_alpha: self.c3_alpha.unwrap_or(defaults::C3_ALPHA),
+            c2_alpha: self.c2_alpha.unwrap_or(c2_default),
+            c3_alpha: self.c3_alpha.unwrap_or(c3_default),
             c1_beta,
             c2_beta: self.c2_beta.unwrap_or(2.0 * c1_beta.sqrt()),
             c1_gamma: self.c1_gamma.unwrap_or(defaults::C1_GAMMA),
@@ -252,6 +289,7 @@ impl GainsConfig {
     /// from `self` (e.g. a scenario's per-agent gains over its fleet gains).
     pub fn overlay(&self, over: &GainsConfig) -> GainsConfig {
         GainsConfig {
+            law: over.law.or(self.law),
             c1_alpha: over.c1_alpha.or(self.c1_alpha),
             c2_alpha: over.c2_alpha.or(self.c2_alpha),
             c3_alpha: over.c3_alpha.or(self.c3_alpha),

@@ -33,8 +33,8 @@
 
 use super::sigma::{bump, phi_alpha, phi_beta, sigma1_vec, sigma_norm_of_squared, wrap_angle};
 use super::{
-    BetaAgent, Dynamics, Formation, Gains, LawError, LawInput, LawOutput, LawState, NavigationForm,
-    Neighbour, Obstacle, Terms, Vec3,
+    BetaAgent, Dynamics, Formation, Gains, Law, LawError, LawInput, LawOutput, LawState,
+    NavigationForm, Neighbour, Obstacle, Terms, Vec3,
 };
 use serde::Serialize;
 
@@ -67,6 +67,10 @@ pub struct NeighbourReport {
     pub a_ij: f64,
     /// Used or why not.
     pub status: NeighbourStatus,
+    /// The product law: whether the pair is a β-skeleton edge (only edges
+    /// attract); `None` under the thesis's law and for unused candidates.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skeleton_edge: Option<bool>,
 }
 
 /// The numbers behind one obstacle.
@@ -183,24 +187,20 @@ pub(crate) fn validate(input: &CoreInput, state: &LawState, dt: f64) -> Result<(
     Ok(())
 }
 
-/// The law proper. Inputs must have passed [`validate`]. Returns the terms,
-/// the updated integral and the ids used; fills `report` when given.
-pub(crate) fn evaluate(
+/// The thesis's α sums: `e_i = Σ φ_α n_ij`, `Σ a_ij (p_j − p_i)`, the
+/// centroid sum, the orientation agent's position and the ids used.
+type AlphaSums = (Vec3, Vec3, Vec3, Option<Vec3>, Vec<std::sync::Arc<str>>);
+
+fn thesis_alpha(
     gains: &Gains,
     formation: &Formation,
-    dynamics: Dynamics,
     input: &CoreInput,
-    integral: Vec3,
-    dt: f64,
     mut report: Option<&mut LawReport>,
-) -> Result<(Terms, Vec3, Vec<std::sync::Arc<str>>), LawError> {
+) -> Result<AlphaSums, LawError> {
     let eps = gains.epsilon;
     let r_alpha = gains.r_alpha();
-    let d_beta = gains.d_beta();
     let q = input.q;
     let p = input.p;
-
-    // α: formation gradient, consensus, integral error.
     let mut e_i = Vec3::zeros();
     let mut cons_sum = Vec3::zeros();
     let mut q_sum = q;
@@ -232,6 +232,7 @@ pub(crate) fn evaluate(
                     } else {
                         NeighbourStatus::OutOfRange
                     },
+                    skeleton_edge: None,
                 });
             }
             continue;
@@ -265,9 +266,49 @@ pub(crate) fn evaluate(
                 phi_alpha: phi_a,
                 a_ij,
                 status: NeighbourStatus::Used,
+                skeleton_edge: None,
             });
         }
     }
+
+    Ok((e_i, cons_sum, q_sum, q_oa, used))
+}
+
+/// The law proper. Inputs must have passed [`validate`]. Returns the terms,
+/// the updated integral and the ids used; fills `report` when given.
+pub(crate) fn evaluate(
+    gains: &Gains,
+    formation: &Formation,
+    dynamics: Dynamics,
+    input: &CoreInput,
+    integral: Vec3,
+    dt: f64,
+    mut report: Option<&mut LawReport>,
+) -> Result<(Terms, Vec3, Vec<std::sync::Arc<str>>), LawError> {
+    let eps = gains.epsilon;
+    let r_alpha = gains.r_alpha();
+    let d_beta = gains.d_beta();
+    let q = input.q;
+    let p = input.p;
+
+    // α: formation gradient, consensus, integral error.
+    let orientation_agent = input.orientation.map(|o| o.agent.as_str());
+    let (e_i, cons_sum, q_sum, q_oa, used) = match gains.law {
+        Law::Thesis => thesis_alpha(gains, formation, input, report.as_deref_mut())?,
+        Law::Flockmesh => {
+            let a = super::lattice::alpha(
+                gains,
+                formation,
+                input.id,
+                input.q,
+                input.p,
+                input.neighbours,
+                orientation_agent,
+                report.as_deref_mut().map(|r| &mut r.neighbours),
+            )?;
+            (a.gradient, a.consensus, a.q_sum, a.q_oa, a.used)
+        }
+    };
 
     // β: obstacles.
     let mut beta_grad = Vec3::zeros();
@@ -328,7 +369,11 @@ pub(crate) fn evaluate(
         }
     };
 
-    let integral_after = integral + e_i * dt;
+    // The product law integrates nothing (its c3α is 0 by default too).
+    let integral_after = match gains.law {
+        Law::Thesis => integral + e_i * dt,
+        Law::Flockmesh => integral,
+    };
     let double = dynamics == Dynamics::DoubleIntegrator;
 
     let grad = c1_alpha * e_i;

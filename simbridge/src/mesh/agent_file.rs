@@ -129,6 +129,7 @@ struct UgvFile {
 /// Every field of `gains` as an explicit config value.
 pub fn explicit_gains(g: &Gains) -> GainsConfig {
     GainsConfig {
+        law: Some(g.law),
         c1_alpha: Some(g.c1_alpha),
         c2_alpha: Some(g.c2_alpha),
         c3_alpha: Some(g.c3_alpha),

@@ -1,0 +1,367 @@
+//! The product law's α part (`law = "flockmesh"`): one quasi-lattice for a
+//! flock of any size.
+//!
+//! Why not the thesis's α: with `k = 7` every pair within `r` wants to be
+//! `d` apart, which only four points in 3-D can satisfy, and a 12-, 50- or
+//! 200-UAV flock collapses to millimetres; at Olfati-Saber's `k = 1.2` it
+//! fragments instead (docs/product-law.md has the measurements). Its
+//! repulsion also vanishes at contact (`n_ij = σ_ε(q_j − q_i)` shrinks
+//! with the distance). The choices here, each against one of those:
+//!
+//! - **Units of `d`.** Every pair term is a function of `s = ‖q_j − q_i‖/d`
+//!   and the gradient is scaled by `d`, so the law's shape does not depend
+//!   on the fleet's physical scale.
+//! - **Repulsion from every robot closer than `d`**, `½(1 − 1/s²)` — the
+//!   negative gradient of `½(s + 1/s)`, unbounded at contact (clamped at
+//!   `s = S_MIN` to stay finite; the output limits clip it).
+//! - **Attraction only along β-skeleton edges** (the lune-based
+//!   β-skeleton, β = 1.5: the edge `ij` exists when no third robot lies in
+//!   the lune of the two balls of radius `0.75‖q_j − q_i‖` centred a
+//!   quarter and three quarters of the way from `i` to `j`). A robot hidden
+//!   behind a nearer one does not pull, so the flock cannot want every pair
+//!   at `d`, whatever `k` is. The lune lies within `‖q_j − q_i‖` of both
+//!   ends, so `i` and `j` see the same blockers and agree on the edge.
+//!   Bounded, `(s − 1)/√(1 + 16(s − 1)²)` (at most ¼), and faded to zero
+//!   at `s = r/d` with the bump `ρ_hα` so the force is continuous where a
+//!   neighbour leaves the range.
+//! - **Velocity consensus with Metropolis weights** over the robots within
+//!   `2.5·d` (and `r`): `c2α·w_ij`, `w_ij = 1 / (1 + max(deg_i, deg_j))`, so a robot
+//!   with many neighbours does not get a consensus gain many times its
+//!   neighbours' (the thesis's `Σ a_ij` grows with the flock and a dense
+//!   flock over-damps and rings). `deg_j` is counted from this robot's own
+//!   view (the robots it hears within `2.5·d` of `j`, itself included):
+//!   no wire field, and exact when both see the same neighbourhood.
+//! - **No integral on a lattice.** The thesis's integral remembers pulls
+//!   that are gone (a neighbour that left, a transient) for ever; the
+//!   lattice needs none, since nothing steady pulls it off `d` but the
+//!   goal's spring, which the stiff repulsion holds to a fraction of a
+//!   percent.
+//!
+//! A shape formation uses the same pair force on every pair of the
+//! template within range (with the pair's `d_ij` as the unit), without a
+//! skeleton.
+
+use std::sync::Arc;
+
+use super::sigma::bump;
+use super::{Formation, Gains, LawError, NeighbourReport, NeighbourStatus, Vec3};
+use crate::law::Neighbour;
+
+/// β of the lune-based β-skeleton.
+pub const SKELETON_BETA: f64 = 1.5;
+/// The consensus range in units of `d`.
+pub const CONSENSUS_RANGE: f64 = 2.5;
+/// The nearest robots the skeleton test considers as blockers.
+pub const SKELETON_BLOCKERS: usize = 64;
+/// The smallest `s` the repulsion is evaluated at (keeps it finite).
+pub const S_MIN: f64 = 0.05;
+
+/// Repulsion `½(1 − 1/s²)` for `s < 1`, else 0 (negative: away from `j`).
+pub fn repulsion(s: f64) -> f64 {
+    if s < 1.0 {
+        let s = s.max(S_MIN);
+        0.5 * (1.0 - 1.0 / (s * s))
+    } else {
+        0.0
+    }
+}
+
+/// Bounded attraction `(s − 1)/√(1 + 16(s − 1)²)` for `1 < s`, faded to
+/// zero at `s_r` with `ρ_h`.
+pub fn attraction(s: f64, s_r: f64, h: f64) -> f64 {
+    if s <= 1.0 || s >= s_r {
+        return 0.0;
+    }
+    let x = s - 1.0;
+    x / (1.0 + 16.0 * x * x).sqrt() * bump(x / (s_r - 1.0), h)
+}
+
+/// Whether `m` lies in the β-lune of `a` and `b`.
+fn in_lune(a: &Vec3, b: &Vec3, m: &Vec3) -> bool {
+    let ab = b - a;
+    let radius2 = (0.5 * SKELETON_BETA) * (0.5 * SKELETON_BETA) * ab.norm_squared();
+    let c1 = a + ab * (0.5 * SKELETON_BETA);
+    let c2 = b - ab * (0.5 * SKELETON_BETA);
+    (m - c1).norm_squared() < radius2 && (m - c2).norm_squared() < radius2
+}
+
+/// What the product law's α part gives the rest of the step.
+pub(crate) struct Alpha {
+    /// `d·Σ f_ij n̂_ij` (the gradient before `c1α`).
+    pub gradient: Vec3,
+    /// `Σ w_ij (p_j − p_i)` (the caller multiplies by `c2α`).
+    pub consensus: Vec3,
+    /// Sum of the used neighbours' positions (for the orientation centroid).
+    pub q_sum: Vec3,
+    /// Position of the orientation agent, if it was used.
+    pub q_oa: Option<Vec3>,
+    /// The neighbours used, in input order.
+    pub used: Vec<Arc<str>>,
+}
+
+/// The product law's α terms for agent `id` at `q`, `p` among `neighbours`
+/// (in the caller's order; sums run in that order).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn alpha(
+    gains: &Gains,
+    formation: &Formation,
+    id: &str,
+    q: Vec3,
+    p: Vec3,
+    neighbours: &[&Neighbour],
+    orientation_agent: Option<&str>,
+    mut report: Option<&mut Vec<NeighbourReport>>,
+) -> Result<Alpha, LawError> {
+    let d = gains.d;
+    let s_r = gains.r / d;
+    let lattice = matches!(formation, Formation::Lattice);
+    // The robots in range (not self), with their offsets.
+    let mut near: Vec<(usize, Vec3, f64)> = Vec::with_capacity(neighbours.len());
+    for (k, n) in neighbours.iter().enumerate() {
+        let diff = n.q - q;
+        let dist = diff.norm();
+        let is_self = *n.id == *id;
+        if is_self || dist >= gains.r {
+            if let Some(rep) = report.as_deref_mut() {
+                rep.push(NeighbourReport {
+                    id: n.id.to_string(),
+                    distance: dist,
+                    sigma_distance: dist / d,
+                    desired_distance: formation.try_desired_distance(gains, id, &n.id).ok(),
+                    phi_alpha: 0.0,
+                    a_ij: 0.0,
+                    status: if is_self {
+                        NeighbourStatus::IsSelf
+                    } else {
+                        NeighbourStatus::OutOfRange
+                    },
+                    skeleton_edge: None,
+                });
+            }
+            continue;
+        }
+        near.push((k, diff, dist));
+    }
+    // Blockers for the skeleton: the nearest few, ties in input order.
+    let blockers: Vec<Vec3> = if lattice {
+        let mut by_distance: Vec<&(usize, Vec3, f64)> = near.iter().collect();
+        by_distance.sort_by(|a, b| a.2.total_cmp(&b.2).then(a.0.cmp(&b.0)));
+        by_distance
+            .iter()
+            .take(SKELETON_BLOCKERS)
+            .map(|e| neighbours[e.0].q)
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let consensus_range = CONSENSUS_RANGE.min(s_r) * d;
+    let deg_i = near.iter().filter(|e| e.2 < consensus_range).count();
+    let mut out = Alpha {
+        gradient: Vec3::zeros(),
+        consensus: Vec3::zeros(),
+        q_sum: q,
+        q_oa: if orientation_agent == Some(id) {
+            Some(q)
+        } else {
+            None
+        },
+        used: Vec::with_capacity(near.len()),
+    };
+    for &(k, diff, dist) in &near {
+        let n = neighbours[k];
+        let d_ij = formation.try_desired_distance(gains, id, &n.id)?;
+        let s = dist / d_ij;
+        let edge = if lattice {
+            // Another robot in the lune cuts the edge; `n` itself and
+            // robots at `n`'s place do not.
+            !blockers
+                .iter()
+                .any(|m| (m - n.q).norm_squared() > 0.0 && in_lune(&q, &n.q, m))
+        } else {
+            true
+        };
+        let f = repulsion(s)
+            + if edge {
+                attraction(s, gains.r / d_ij, gains.h_alpha)
+            } else {
+                0.0
+            };
+        let unit = if dist > 0.0 {
+            diff / dist
+        } else {
+            Vec3::zeros()
+        };
+        out.gradient += (f * d_ij) * unit;
+        let w = if dist < consensus_range {
+            let deg_j = 1 + near
+                .iter()
+                .filter(|o| o.0 != k && (neighbours[o.0].q - n.q).norm() < consensus_range)
+                .count();
+            1.0 / (1.0 + deg_i.max(deg_j) as f64)
+        } else {
+            0.0
+        };
+        out.consensus += w * (n.p - p);
+        out.q_sum += n.q;
+        if orientation_agent == Some(&*n.id) {
+            out.q_oa = Some(n.q);
+        }
+        out.used.push(n.id.clone());
+        if let Some(rep) = report.as_deref_mut() {
+            rep.push(NeighbourReport {
+                id: n.id.to_string(),
+                distance: dist,
+                sigma_distance: s,
+                desired_distance: Some(d_ij),
+                phi_alpha: f,
+                a_ij: w,
+                status: NeighbourStatus::Used,
+                skeleton_edge: Some(edge),
+            });
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::law::GainsConfig;
+
+    fn gains(k: f64) -> Gains {
+        GainsConfig {
+            law: Some(crate::law::Law::Flockmesh),
+            k: Some(k),
+            ..GainsConfig::default()
+        }
+        .resolve()
+        .unwrap()
+    }
+
+    fn at(id: &str, q: [f64; 3]) -> Neighbour {
+        Neighbour {
+            id: id.into(),
+            q: Vec3::from(q),
+            p: Vec3::zeros(),
+        }
+    }
+
+    fn run(g: &Gains, q: [f64; 3], others: &[Neighbour]) -> (Alpha, Vec<NeighbourReport>) {
+        let refs: Vec<&Neighbour> = others.iter().collect();
+        let mut rep = Vec::new();
+        let a = alpha(
+            g,
+            &Formation::Lattice,
+            "me",
+            Vec3::from(q),
+            Vec3::zeros(),
+            &refs,
+            None,
+            Some(&mut rep),
+        )
+        .unwrap();
+        (a, rep)
+    }
+
+    #[test]
+    fn the_repulsion_does_not_vanish_at_contact() {
+        assert_eq!(repulsion(1.0), 0.0);
+        assert!((repulsion(0.5) + 1.5).abs() < 1e-12);
+        assert!(repulsion(0.1) < repulsion(0.3));
+        assert!(repulsion(0.0).is_finite() && repulsion(0.0) < -100.0);
+    }
+
+    #[test]
+    fn the_attraction_is_bounded_and_fades_at_the_range() {
+        let s_r = 7.0;
+        let peak = (1..600)
+            .map(|i| attraction(1.0 + i as f64 * 0.01, s_r, 0.2))
+            .fold(0.0, f64::max);
+        assert!(peak > 0.2 && peak <= 0.25, "{peak}");
+        assert_eq!(attraction(s_r, s_r, 0.2), 0.0);
+        assert!(attraction(s_r - 1e-6, s_r, 0.2) < 1e-9);
+        assert_eq!(attraction(0.9, s_r, 0.2), 0.0);
+    }
+
+    #[test]
+    fn a_robot_behind_a_nearer_one_does_not_pull() {
+        // Three in a row 0.6 m apart (d = 0.5): the far one is behind the
+        // middle one.
+        let g = gains(7.0);
+        let (a, rep) = run(
+            &g,
+            [0.0, 0.0, 0.0],
+            &[at("mid", [0.6, 0.0, 0.0]), at("far", [1.2, 0.0, 0.0])],
+        );
+        assert_eq!(rep[0].skeleton_edge, Some(true));
+        assert_eq!(rep[1].skeleton_edge, Some(false));
+        assert_eq!(rep[1].phi_alpha, 0.0);
+        // Only the middle one pulls: the gradient is d·f(1.2) along x.
+        let expected = 0.5 * attraction(1.2, g.r / g.d, g.h_alpha);
+        assert!((a.gradient.x - expected).abs() < 1e-12, "{:?}", a.gradient);
+        // Seen from the middle, both ends are edges.
+        let (_, rep) = run(
+            &g,
+            [0.6, 0.0, 0.0],
+            &[at("a", [0.0, 0.0, 0.0]), at("b", [1.2, 0.0, 0.0])],
+        );
+        assert!(rep.iter().all(|r| r.skeleton_edge == Some(true)));
+    }
+
+    #[test]
+    fn both_ends_of_an_edge_agree() {
+        // A scattered cloud: every robot's view of every pair agrees.
+        let pts: Vec<[f64; 3]> = (0..12)
+            .map(|i| {
+                let f = i as f64;
+                [
+                    (f * 0.37).sin() * 0.9,
+                    (f * 0.71).cos() * 0.8,
+                    (f * 1.3).sin() * 0.5,
+                ]
+            })
+            .collect();
+        let g = gains(7.0);
+        let edge = |i: usize, j: usize| {
+            let others: Vec<Neighbour> = (0..pts.len())
+                .filter(|&k| k != i)
+                .map(|k| at(&format!("n{k:02}"), pts[k]))
+                .collect();
+            let (_, rep) = run(&g, pts[i], &others);
+            rep.iter()
+                .find(|r| r.id == format!("n{j:02}"))
+                .unwrap()
+                .skeleton_edge
+        };
+        for i in 0..pts.len() {
+            for j in i + 1..pts.len() {
+                assert_eq!(edge(i, j), edge(j, i), "{i}-{j}");
+            }
+        }
+    }
+
+    #[test]
+    fn consensus_weights_are_shared_by_degree() {
+        // A star seen from its centre: four leaves within 2.5 d; each leaf
+        // sees the centre and (from the centre's view) the others.
+        let g = gains(7.0);
+        let leaves: Vec<Neighbour> = [
+            [0.5, 0.0, 0.0],
+            [-0.5, 0.0, 0.0],
+            [0.0, 0.5, 0.0],
+            [0.0, -0.5, 0.0],
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, q)| Neighbour {
+            p: Vec3::new(1.0, 0.0, 0.0),
+            ..at(&format!("l{i}"), *q)
+        })
+        .collect();
+        let (a, rep) = run(&g, [0.0; 3], &leaves);
+        for r in &rep {
+            assert!((r.a_ij - 0.2).abs() < 1e-12, "{r:?}");
+        }
+        assert!((a.consensus.x - 0.8).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,159 @@
+//! The product law (`law = "flockmesh"`) in the pure runner: one flock of
+//! many UAVs from a compact scattered 3-D start forms one quasi-lattice,
+//! where the thesis's law collapses (k = 7) or fragments (k = 1.2).
+//! The safety filter is off here: the lattice must keep its spacing by
+//! itself (docs/product-law.md).
+
+use std::path::PathBuf;
+
+use flockmesh_simbridge::runner::Run;
+use flockmesh_simbridge::{simulate, Scenario};
+
+const D: f64 = 0.5;
+
+/// A jittered `nx × ny × nz` grid of spacing 0.45 m (0.9·d), seeded
+/// jitter of ±5 cm, `n` UAVs, no goal, the filter off.
+fn compact_flock(law: &str, n: usize, k: f64, duration_s: f64) -> Scenario {
+    let side = (n as f64).cbrt().ceil() as usize;
+    let mut text = format!(
+        "[scenario]\nname = \"flock-{law}-{n}-k{k}\"\ntitle = \"compact flock\"\n\
+         source = \"simbridge/tests/product_law.rs\"\nnotes = \"generated\"\n\
+         dt_s = 0.02\nduration_s = {duration_s:?}\nseed = 1\nneighbour_delay_ticks = 0\n\n\
+         [gains.uav]\nlaw = \"{law}\"\nk = {k:?}\nd = {D:?}\n\n\
+         [formation]\nkind = \"lattice\"\n\n[safety]\nenabled = false\n\n\
+         [noise]\nmean = 0.0\nstd_dev = 0.001\n\n[limits.uav]\nmax_speed = 1.0\n\n\
+         [models]\nuav = \"zoh\"\n\n"
+    );
+    // A small LCG: the start is part of the test, not of the simulator.
+    let mut state: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut jitter = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.1
+    };
+    for i in 0..n {
+        let (x, y, z) = (i % side, (i / side) % side, i / (side * side));
+        text.push_str(&format!(
+            "[[agents]]\nid = \"uav{i:03}\"\nkind = \"uav\"\nq = [{:?}, {:?}, {:?}]\n\n",
+            0.45 * x as f64 + jitter(),
+            0.45 * y as f64 + jitter(),
+            1.0 + 0.45 * z as f64 + jitter(),
+        ));
+    }
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join(format!("flock-{law}-{n}-k{k}.toml"));
+    std::fs::write(&path, text).unwrap();
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Closest pair over the whole run; mean and largest nearest-neighbour
+/// distance at the end.
+struct Lattice {
+    closest: f64,
+    nn_mean: f64,
+    nn_max: f64,
+    /// Connected groups at the end, robots linked within 1.2·d.
+    components: usize,
+}
+
+fn lattice(run: &Run) -> Lattice {
+    let mut closest = f64::INFINITY;
+    let nearest = |t: &flockmesh_simbridge::runner::TickRecord, i: usize| {
+        t.agents
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| *j != i)
+            .map(|(_, b)| (b.q - t.agents[i].q).norm())
+            .fold(f64::INFINITY, f64::min)
+    };
+    for t in &run.ticks {
+        for i in 0..t.agents.len() {
+            closest = closest.min(nearest(t, i));
+        }
+    }
+    let last = run.ticks.last().expect("ticks");
+    let nn: Vec<f64> = (0..last.agents.len()).map(|i| nearest(last, i)).collect();
+    let n = last.agents.len();
+    let mut group: Vec<Option<usize>> = vec![None; n];
+    let mut components = 0;
+    for start in 0..n {
+        if group[start].is_some() {
+            continue;
+        }
+        let mut stack = vec![start];
+        group[start] = Some(components);
+        while let Some(i) = stack.pop() {
+            let here = last.agents[i].q;
+            for (j, g) in group.iter_mut().enumerate() {
+                if g.is_none() && (last.agents[j].q - here).norm() <= 1.2 * D {
+                    *g = Some(components);
+                    stack.push(j);
+                }
+            }
+        }
+        components += 1;
+    }
+    Lattice {
+        closest,
+        nn_mean: nn.iter().sum::<f64>() / nn.len() as f64,
+        nn_max: nn.iter().cloned().fold(0.0, f64::max),
+        components,
+    }
+}
+
+fn check(n: usize, k: f64, duration_s: f64) {
+    let run = simulate(&compact_flock("flockmesh", n, k, duration_s)).unwrap();
+    let l = lattice(&run);
+    eprintln!(
+        "product law, {n} UAVs, k = {k}: closest {:.3} m, final NN mean {:.4} m, max {:.4} m, {} group(s)",
+        l.closest, l.nn_mean, l.nn_max, l.components
+    );
+    assert!(l.closest >= 0.5 * D, "closest pair {} m", l.closest);
+    assert!(
+        (l.nn_mean - D).abs() <= 0.1 * D,
+        "mean nearest neighbour {} m",
+        l.nn_mean
+    );
+    assert!(
+        l.nn_max <= 1.2 * D,
+        "a UAV ends {} m from its nearest",
+        l.nn_max
+    );
+    assert_eq!(l.components, 1, "the flock fragmented");
+}
+
+#[test]
+fn fifty_uavs_form_one_lattice_at_k_1_2() {
+    check(50, 1.2, 30.0);
+}
+
+#[test]
+fn fifty_uavs_form_one_lattice_at_k_7() {
+    check(50, 7.0, 30.0);
+}
+
+#[test]
+fn twelve_uavs_form_one_lattice_at_both_ranges() {
+    check(12, 1.2, 30.0);
+    check(12, 7.0, 30.0);
+}
+
+/// The premise: the thesis's law on the same start collapses at k = 7.
+#[test]
+fn the_thesis_law_collapses_the_same_flock() {
+    let run = simulate(&compact_flock("thesis", 50, 7.0, 30.0)).unwrap();
+    let l = lattice(&run);
+    eprintln!("thesis law, 50 UAVs, k = 7: closest {:.4} m", l.closest);
+    assert!(l.closest < 0.5 * D, "premise: closest {} m", l.closest);
+}
+
+#[test]
+fn two_hundred_uavs_form_one_lattice_at_k_1_2() {
+    check(200, 1.2, 30.0);
+}
+
+#[test]
+fn two_hundred_uavs_form_one_lattice_at_k_7() {
+    check(200, 7.0, 30.0);
+}
