@@ -294,3 +294,72 @@ fn bad_snapshots_name_the_field() {
     let err = failure(&ext);
     assert!(err.contains("extension must be .toml or .json"), "{err}");
 }
+
+/// `law = "flockmesh"`: the product law's terms in the same slots, its
+/// pair forces and weights in the neighbour rows, and a gradient that is
+/// `c1α·d·Σ f n̂` of those rows.
+#[test]
+fn the_product_law_is_explained_in_the_same_slots() {
+    let text = std::fs::read_to_string(example("snapshot.toml")).unwrap();
+    // The square becomes a lattice; the gains table gains the law.
+    let start = text.find("[formation]").unwrap();
+    let end = start + text[start..].find("\n\n").unwrap();
+    let text = format!(
+        "{}[formation]\nkind = \"lattice\"{}",
+        &text[..start],
+        &text[end..]
+    )
+    .replace("[gains]\n", "[gains]\nlaw = \"flockmesh\"\n");
+    assert!(text.contains("law = \"flockmesh\""));
+    let path = write_temp("flockmesh-snapshot.toml", &text);
+    let j = json_of(&path);
+    check_terms(&j);
+    assert_eq!(j["gains"]["law"], "flockmesh");
+    assert_eq!(
+        v3(&j["terms"]["int"]),
+        Vec3::zeros(),
+        "the product law has no integral"
+    );
+    let (c1, d) = (
+        j["gains"]["c1_alpha"].as_f64().unwrap(),
+        j["gains"]["d"].as_f64().unwrap(),
+    );
+    let q = Vec3::new(0.0, 0.0, 1.0);
+    let neighbours: Vec<Vec3> = ["uav2", "uav3", "uav4"]
+        .iter()
+        .map(|id| {
+            let n = text.find(&format!("id = \"{id}\"")).unwrap();
+            let line = text[n..].lines().nth(1).unwrap();
+            let v: Vec<f64> = line
+                .trim_start_matches("q = [")
+                .trim_end_matches(']')
+                .split(',')
+                .map(|x| x.trim().parse().unwrap())
+                .collect();
+            Vec3::new(v[0], v[1], v[2])
+        })
+        .collect();
+    let rows = j["neighbours"].as_array().unwrap();
+    let mut grad = Vec3::zeros();
+    for (row, qj) in rows.iter().zip(&neighbours) {
+        assert_eq!(row["status"], "used", "{row}");
+        assert!(row["skeleton_edge"].is_boolean(), "{row}");
+        let f = row["phi_alpha"].as_f64().unwrap();
+        grad += c1 * d * f * (qj - q).normalize();
+    }
+    assert_eq!(rows[3]["status"], "out_of_range");
+    assert_close(v3(&j["terms"]["grad"]), grad, "grad vs c1·d·Σ f n̂");
+    // uav4 at 0.45 m (s = 0.9) repels. uav3, on the diagonal 0.85 m away,
+    // has uav2 in its lune (0.47 m from both lune centres, radius 0.64 m):
+    // no edge, and beyond d it exerts nothing. uav2 is an edge.
+    assert!(rows[2]["phi_alpha"].as_f64().unwrap() < 0.0, "uav4 repels");
+    assert_eq!(rows[1]["skeleton_edge"], false, "{}", rows[1]);
+    assert_eq!(rows[1]["phi_alpha"].as_f64().unwrap(), 0.0);
+    assert_eq!(rows[0]["skeleton_edge"], true, "{}", rows[0]);
+
+    let out = explain(&[path.to_str().unwrap()]);
+    let table = String::from_utf8(out.stdout).unwrap();
+    for needle in ["law flockmesh", "pair_f", "w_ij", "skeleton edge"] {
+        assert!(table.contains(needle), "no {needle:?} in\n{table}");
+    }
+}

@@ -139,6 +139,31 @@ fn twelve_uavs_form_one_lattice_at_both_ranges() {
     check(12, 7.0, 30.0);
 }
 
+/// The shipped file: fifty UAVs, k = 7, with the filter on (the default)
+/// and off; the filter never has to act.
+#[test]
+fn the_shipped_flock_file_forms_one_lattice_both_ways() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../scenarios/flock-50-compact.toml");
+    let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let both: Vec<Lattice> = [true, false]
+        .into_iter()
+        .map(|filtered| {
+            let l = lattice(&simulate(&s.clone().with_safety_enabled(filtered)).unwrap());
+            eprintln!(
+                "flock-50-compact (filter {filtered}): closest {:.3} m, final NN mean {:.4} m, max {:.4} m",
+                l.closest, l.nn_mean, l.nn_max
+            );
+            assert!(l.closest >= 0.5 * D && l.nn_max <= 1.2 * D && l.components == 1);
+            assert!((l.nn_mean - D).abs() <= 0.1 * D, "{}", l.nn_mean);
+            l
+        })
+        .collect();
+    // The lattice keeps its spacing by itself: the filter does not change
+    // the outcome.
+    assert!((both[0].nn_mean - both[1].nn_mean).abs() < 1e-3);
+    assert!((both[0].nn_max - both[1].nn_max).abs() < 1e-3);
+}
+
 /// The premise: the thesis's law on the same start collapses at k = 7.
 #[test]
 fn the_thesis_law_collapses_the_same_flock() {

@@ -53,6 +53,7 @@ const FILES: &[&str] = &[
     "safety-coord-delay-loss.toml",
     "safety-groups-merge.toml",
     "safety-wide-start.toml",
+    "flock-50-compact.toml",
 ];
 
 /// A thesis outcome (one `[expect]` check of one scenario) that is not

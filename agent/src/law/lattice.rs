@@ -110,8 +110,12 @@ pub(crate) fn alpha(
     p: Vec3,
     neighbours: &[&Neighbour],
     orientation_agent: Option<&str>,
-    mut report: Option<&mut Vec<NeighbourReport>>,
+    report: Option<&mut Vec<NeighbourReport>>,
 ) -> Result<Alpha, LawError> {
+    // The report keeps the input order although the used candidates are
+    // summed in a second pass.
+    let mut rows: Option<Vec<Option<NeighbourReport>>> =
+        report.as_ref().map(|_| vec![None; neighbours.len()]);
     let d = gains.d;
     let s_r = gains.r / d;
     let lattice = matches!(formation, Formation::Lattice);
@@ -122,21 +126,14 @@ pub(crate) fn alpha(
         let dist = diff.norm();
         let is_self = *n.id == *id;
         if is_self || dist >= gains.r {
-            if let Some(rep) = report.as_deref_mut() {
-                rep.push(NeighbourReport {
-                    id: n.id.to_string(),
-                    distance: dist,
-                    sigma_distance: dist / d,
-                    desired_distance: formation.try_desired_distance(gains, id, &n.id).ok(),
-                    phi_alpha: 0.0,
-                    a_ij: 0.0,
-                    status: if is_self {
-                        NeighbourStatus::IsSelf
-                    } else {
-                        NeighbourStatus::OutOfRange
-                    },
-                    skeleton_edge: None,
-                });
+            if let Some(rows) = rows.as_mut() {
+                rows[k] = Some(NeighbourReport::unused(
+                    &n.id,
+                    dist,
+                    dist / d,
+                    formation.try_desired_distance(gains, id, &n.id).ok(),
+                    is_self,
+                ));
             }
             continue;
         }
@@ -207,8 +204,8 @@ pub(crate) fn alpha(
             out.q_oa = Some(n.q);
         }
         out.used.push(n.id.clone());
-        if let Some(rep) = report.as_deref_mut() {
-            rep.push(NeighbourReport {
+        if let Some(rows) = rows.as_mut() {
+            rows[k] = Some(NeighbourReport {
                 id: n.id.to_string(),
                 distance: dist,
                 sigma_distance: s,
@@ -219,6 +216,9 @@ pub(crate) fn alpha(
                 skeleton_edge: Some(edge),
             });
         }
+    }
+    if let (Some(report), Some(rows)) = (report, rows) {
+        report.extend(rows.into_iter().flatten());
     }
     Ok(out)
 }

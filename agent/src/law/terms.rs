@@ -57,13 +57,15 @@ pub struct NeighbourReport {
     pub id: String,
     /// `‖q_j − q_i‖` (m).
     pub distance: f64,
-    /// `‖q_j − q_i‖σ`.
+    /// `‖q_j − q_i‖σ` (the product law: `s = ‖q_j − q_i‖ / d_ij`).
     pub sigma_distance: f64,
     /// `d_ij` (m), `None` when a shape has no point for the pair.
     pub desired_distance: Option<f64>,
-    /// `φ_α(‖q_j − q_i‖σ)` (0 when not used).
+    /// `φ_α(‖q_j − q_i‖σ)` (0 when not used; the product law: its pair
+    /// force `f(s)`).
     pub phi_alpha: f64,
-    /// `a_ij` (0 when not used).
+    /// `a_ij` (0 when not used; the product law: the Metropolis weight
+    /// `w_ij`).
     pub a_ij: f64,
     /// Used or why not.
     pub status: NeighbourStatus,
@@ -129,6 +131,32 @@ pub struct LawReport {
     pub obstacles: Vec<ObstacleReport>,
     /// The orientation term's inputs, when a reference is given.
     pub orientation: Option<OrientationReport>,
+}
+
+impl NeighbourReport {
+    /// A candidate that was not used: itself, or at or beyond `r`.
+    pub(crate) fn unused(
+        id: &str,
+        distance: f64,
+        sigma_distance: f64,
+        desired_distance: Option<f64>,
+        is_self: bool,
+    ) -> Self {
+        NeighbourReport {
+            id: id.to_string(),
+            distance,
+            sigma_distance,
+            desired_distance,
+            phi_alpha: 0.0,
+            a_ij: 0.0,
+            status: if is_self {
+                NeighbourStatus::IsSelf
+            } else {
+                NeighbourStatus::OutOfRange
+            },
+            skeleton_edge: None,
+        }
+    }
 }
 
 fn check_vec(v: &Vec3, field: impl FnOnce() -> String) -> Result<(), LawError> {
@@ -220,20 +248,13 @@ fn thesis_alpha(
         let in_range = distance < gains.r;
         if is_self || !in_range {
             if let Some(rep) = report.as_deref_mut() {
-                rep.neighbours.push(NeighbourReport {
-                    id: n.id.to_string(),
+                rep.neighbours.push(NeighbourReport::unused(
+                    &n.id,
                     distance,
                     sigma_distance,
-                    desired_distance: formation.try_desired_distance(gains, input.id, &n.id).ok(),
-                    phi_alpha: 0.0,
-                    a_ij: 0.0,
-                    status: if is_self {
-                        NeighbourStatus::IsSelf
-                    } else {
-                        NeighbourStatus::OutOfRange
-                    },
-                    skeleton_edge: None,
-                });
+                    formation.try_desired_distance(gains, input.id, &n.id).ok(),
+                    is_self,
+                ));
             }
             continue;
         }
