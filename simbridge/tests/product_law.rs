@@ -14,12 +14,18 @@ const D: f64 = 0.5;
 /// A jittered `nx × ny × nz` grid of spacing 0.45 m (0.9·d), seeded
 /// jitter of ±5 cm, `n` UAVs, no goal, the filter off.
 fn compact_flock(law: &str, n: usize, k: f64, duration_s: f64) -> Scenario {
+    flock_with(law, n, k, duration_s, None)
+}
+
+/// The same with a goal `offset` from the start's centroid (c1γ 0.25,
+/// c2γ 1.0), or none.
+fn flock_with(law: &str, n: usize, k: f64, duration_s: f64, offset: Option<[f64; 3]>) -> Scenario {
     let side = (n as f64).cbrt().ceil() as usize;
     let mut text = format!(
         "[scenario]\nname = \"flock-{law}-{n}-k{k}\"\ntitle = \"compact flock\"\n\
          source = \"simbridge/tests/product_law.rs\"\nnotes = \"generated\"\n\
          dt_s = 0.02\nduration_s = {duration_s:?}\nseed = 1\nneighbour_delay_ticks = 0\n\n\
-         [gains.uav]\nlaw = \"{law}\"\nk = {k:?}\nd = {D:?}\n\n\
+         [gains.uav]\nlaw = \"{law}\"\nk = {k:?}\nd = {D:?}\nc1_gamma = 0.25\nc2_gamma = 1.0\n\n\
          [formation]\nkind = \"lattice\"\n\n[safety]\nenabled = false\n\n\
          [noise]\nmean = 0.0\nstd_dev = 0.001\n\n[limits.uav]\nmax_speed = 1.0\n\n\
          [models]\nuav = \"zoh\"\n\n"
@@ -32,17 +38,32 @@ fn compact_flock(law: &str, n: usize, k: f64, duration_s: f64) -> Scenario {
             .wrapping_add(1_442_695_040_888_963_407);
         ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.1
     };
+    let mut centroid = [0.0; 3];
     for i in 0..n {
         let (x, y, z) = (i % side, (i / side) % side, i / (side * side));
-        text.push_str(&format!(
-            "[[agents]]\nid = \"uav{i:03}\"\nkind = \"uav\"\nq = [{:?}, {:?}, {:?}]\n\n",
+        let q = [
             0.45 * x as f64 + jitter(),
             0.45 * y as f64 + jitter(),
             1.0 + 0.45 * z as f64 + jitter(),
+        ];
+        for (c, v) in centroid.iter_mut().zip(q) {
+            *c += v / n as f64;
+        }
+        text.push_str(&format!(
+            "[[agents]]\nid = \"uav{i:03}\"\nkind = \"uav\"\nq = [{:?}, {:?}, {:?}]\n\n",
+            q[0], q[1], q[2]
+        ));
+    }
+    if let Some(o) = offset {
+        text.push_str(&format!(
+            "[goal]\nq = [{:?}, {:?}, {:?}]\np = [0.0, 0.0, 0.0]\n\n",
+            centroid[0] + o[0],
+            centroid[1] + o[1],
+            centroid[2] + o[2]
         ));
     }
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
-    let path = dir.join(format!("flock-{law}-{n}-k{k}.toml"));
+    let path = dir.join(format!("flock-{law}-{n}-k{k}-{}.toml", offset.is_some()));
     std::fs::write(&path, text).unwrap();
     Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
@@ -162,6 +183,26 @@ fn the_shipped_flock_file_forms_one_lattice_both_ways() {
     // the outcome.
     assert!((both[0].nn_mean - both[1].nn_mean).abs() < 1e-3);
     assert!((both[0].nn_max - both[1].nn_max).abs() < 1e-3);
+}
+
+/// A goal 2 m away at k = 7: the flock flies there as one lattice (the
+/// navigation term steers the centre of what each robot sees, so it does
+/// not squeeze the flock) and its centroid ends on the goal.
+#[test]
+fn fifty_uavs_fly_to_a_goal_as_one_lattice() {
+    let s = flock_with("flockmesh", 50, 7.0, 40.0, Some([2.0, 0.0, 0.0]));
+    let run = simulate(&s).unwrap();
+    let l = lattice(&run);
+    let m = flockmesh_simbridge::metrics::compute(&s, &run);
+    let goal = m.goal.as_ref().expect("a goal").error_final_m;
+    eprintln!(
+        "product law, 50 UAVs, k = 7, goal 2 m away: closest {:.3} m, final NN mean {:.4} m, max {:.4} m, goal error {:.4} m",
+        l.closest, l.nn_mean, l.nn_max, goal
+    );
+    assert!(l.closest >= 0.5 * D, "closest pair {} m", l.closest);
+    assert!((l.nn_mean - D).abs() <= 0.1 * D, "mean NN {} m", l.nn_mean);
+    assert!(l.nn_max <= 1.2 * D && l.components == 1);
+    assert!(goal < 0.05, "the centroid ends {goal} m from the goal");
 }
 
 /// The premise: the thesis's law on the same start collapses at k = 7.

@@ -37,6 +37,11 @@
 //!   goal's spring, which the stiff repulsion holds to a fraction of a
 //!   percent.
 //!
+//! Navigation (in [`super::terms`]) steers the centroid of the robot and
+//! its used neighbours rather than the robot, so robots that see the same
+//! neighbourhood get the same pull and a goal moves the flock without
+//! squeezing it.
+//!
 //! A shape formation uses the same pair force on every pair of the
 //! template within range (with the pair's `d_ij` as the unit), without a
 //! skeleton.

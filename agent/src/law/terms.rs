@@ -414,7 +414,14 @@ pub(crate) fn evaluate(
     let gamma = match input.goal {
         None => Vec3::zeros(),
         Some(goal) => {
-            let dq = q - goal.q_r;
+            // The product law steers the centre of what this robot sees
+            // (itself and its used neighbours), not the robot: robots that
+            // see the same neighbourhood get the same pull, so the goal
+            // moves the flock instead of squeezing it.
+            let dq = match gains.law {
+                Law::Thesis => q - goal.q_r,
+                Law::Flockmesh => q_sum / (used.len() as f64 + 1.0) - goal.q_r,
+            };
             let position = match gains.navigation {
                 NavigationForm::Linear => -gains.c1_gamma * dq,
                 NavigationForm::Sigma => -gains.c1_gamma * sigma1_vec(&dq),
