@@ -2,10 +2,14 @@
 //! within range, so every pair does the full work) and two obstacles:
 //! `bare` is the law with the safety filter off, `filtered` the default
 //! step, whose filter sees the same neighbours as robots (their states one
-//! tick old), side by side in one run (docs/safety.md).
+//! tick old), side by side in one run (docs/safety.md). The `law` group
+//! runs the bare step under the thesis's law and under the product law
+//! (`law = "flockmesh"`, docs/product-law.md) side by side.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
-use flockmesh_agent::law::{Formation, Gains, Goal, Neighbour, Obstacle, OrientationRef, Vec3};
+use flockmesh_agent::law::{
+    Formation, Gains, GainsConfig, Goal, Law, Neighbour, Obstacle, OrientationRef, Vec3,
+};
 use flockmesh_agent::safety::{Other, SafetyParams, SafetyView};
 use flockmesh_agent::step::{Controller, Limits, RobotKind, StepInput};
 
@@ -87,6 +91,41 @@ fn bench_step(c: &mut Criterion) {
                 orientation: Some(&orientation),
                 safety: SafetyView {
                     others: if filtered { &others } else { &[] },
+                    obstacles: None,
+                    obstacle_velocities: &[],
+                },
+            };
+            group.bench_with_input(BenchmarkId::new(name, n), &input, |b, input| {
+                b.iter(|| controller.step(black_box(input), black_box(0.02)))
+            });
+        }
+    }
+    group.finish();
+
+    let mut group = c.benchmark_group("law");
+    for n in [1usize, 8, 64] {
+        let ns = neighbours(n);
+        for (name, law) in [("thesis", Law::Thesis), ("flockmesh", Law::Flockmesh)] {
+            let gains = GainsConfig {
+                law: Some(law),
+                ..GainsConfig::default()
+            }
+            .resolve()
+            .expect("default gains");
+            let mut controller =
+                Controller::new(RobotKind::Uav, gains, Formation::Lattice, limits.clone())
+                    .with_safety(SafetyParams::off(RobotKind::Uav));
+            let input = StepInput {
+                id: "uav000",
+                q: Vec3::zeros(),
+                p: Vec3::new(0.1, 0.0, 0.0),
+                yaw_rad: 0.2,
+                neighbours: &ns,
+                obstacles: &obstacles,
+                goal: Some(&goal),
+                orientation: Some(&orientation),
+                safety: SafetyView {
+                    others: &[],
                     obstacles: None,
                     obstacle_velocities: &[],
                 },

@@ -7,7 +7,8 @@ mod common;
 use approx::assert_relative_eq;
 use common::{flock_terms, ids};
 use flockmesh_agent::law::{
-    compute_terms, Dynamics, Formation, Gains, Goal, LawInput, LawState, Obstacle, Vec3,
+    compute_terms, Dynamics, Formation, Gains, GainsConfig, Goal, Law, LawInput, LawState,
+    Obstacle, Vec3,
 };
 use flockmesh_agent::step::saturate;
 use nalgebra::{Rotation3, Unit};
@@ -67,6 +68,33 @@ proptest! {
         let mut scale = 0.0f64;
         for i in 0..n {
             let t = flock_terms(&g, &formation, Dynamics::DoubleIntegrator, &ids, &qs, &ps, i);
+            sum_grad += t.grad;
+            sum_cons += t.cons;
+            scale = scale.max(t.grad.norm()).max(t.cons.norm());
+        }
+        prop_assert!(sum_grad.norm() <= 1e-12 * (1.0 + scale), "Σ grad = {sum_grad:?}");
+        prop_assert!(sum_cons.norm() <= 1e-12 * (1.0 + scale), "Σ cons = {sum_cons:?}");
+    }
+
+    /// The product law (`law = "flockmesh"`) in a flock where every robot
+    /// sees every other: both ends of a pair agree on its skeleton edge
+    /// and on its Metropolis weight (each counts the other's degree from
+    /// the same view), so its gradient and consensus forces sum to zero
+    /// too, whatever the shape.
+    #[test]
+    fn the_product_law_forces_sum_to_zero((qs, ps) in flock(8), shaped in any::<bool>()) {
+        let n = qs.len();
+        let ids = ids(n);
+        let g = GainsConfig { law: Some(Law::Flockmesh), ..GainsConfig::default() }
+            .resolve()
+            .unwrap();
+        let formation = if shaped { shape_for(n) } else { Formation::Lattice };
+        let mut sum_grad = Vec3::zeros();
+        let mut sum_cons = Vec3::zeros();
+        let mut scale = 0.0f64;
+        for i in 0..n {
+            let t = flock_terms(&g, &formation, Dynamics::DoubleIntegrator, &ids, &qs, &ps, i);
+            prop_assert_eq!(t.int, Vec3::zeros());
             sum_grad += t.grad;
             sum_cons += t.cons;
             scale = scale.max(t.grad.norm()).max(t.cons.norm());
