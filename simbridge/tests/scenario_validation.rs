@@ -490,3 +490,31 @@ fn overrides_revalidate() {
     let e = s.with_duration(-1.0).expect_err("negative duration");
     assert_eq!(e.to_string(), "<test>: --duration = -1: must be > 0");
 }
+
+#[test]
+fn an_unknown_law_is_refused_with_the_choices() {
+    let text = format!("{BASE_HEADER}{ONE_UAV}\n[gains.uav]\nlaw = \"flocking\"\n");
+    let (msg, _) = refused(&text);
+    assert!(
+        msg.contains("unknown variant `flocking`, expected `thesis` or `flockmesh`"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn the_law_resolves_with_its_own_defaults() {
+    let (_dir, path) = common::write_temp(
+        "law.toml",
+        &format!("{BASE_HEADER}{ONE_UAV}\n[gains.uav]\nlaw = \"flockmesh\"\n"),
+    );
+    let s = Scenario::load(&path).unwrap();
+    let g = s.gains(AgentKind::Uav);
+    assert_eq!(g.law, flockmesh_agent::law::Law::Flockmesh);
+    assert_eq!((g.c1_alpha, g.c2_alpha, g.c3_alpha), (0.5, 3.0, 0.0));
+    let (_dir, path) = common::write_temp("nolaw.toml", &format!("{BASE_HEADER}{ONE_UAV}"));
+    let s = Scenario::load(&path).unwrap();
+    assert_eq!(
+        s.gains(AgentKind::Uav).law,
+        flockmesh_agent::law::Law::Thesis
+    );
+}

@@ -157,6 +157,7 @@ pub(crate) fn alpha(
         Vec::new()
     };
     let consensus_range = CONSENSUS_RANGE.min(s_r) * d;
+    let consensus_range2 = consensus_range * consensus_range;
     let deg_i = near.iter().filter(|e| e.2 < consensus_range).count();
     let mut out = Alpha {
         gradient: Vec3::zeros(),
@@ -197,7 +198,7 @@ pub(crate) fn alpha(
         let w = if dist < consensus_range {
             let deg_j = 1 + near
                 .iter()
-                .filter(|o| o.0 != k && (neighbours[o.0].q - n.q).norm() < consensus_range)
+                .filter(|o| o.0 != k && (neighbours[o.0].q - n.q).norm_squared() < consensus_range2)
                 .count();
             1.0 / (1.0 + deg_i.max(deg_j) as f64)
         } else {
