@@ -33,6 +33,31 @@ fn neighbours(n: usize) -> Vec<Neighbour> {
         .collect()
 }
 
+/// The step's input for `ns`, the filter seeing `others`.
+fn step_input<'a>(
+    ns: &'a [Neighbour],
+    obstacles: &'a [Obstacle],
+    goal: &'a Goal,
+    orientation: &'a OrientationRef,
+    others: &'a [Other],
+) -> StepInput<'a> {
+    StepInput {
+        id: "uav000",
+        q: Vec3::zeros(),
+        p: Vec3::new(0.1, 0.0, 0.0),
+        yaw_rad: 0.2,
+        neighbours: ns,
+        obstacles,
+        goal: Some(goal),
+        orientation: Some(orientation),
+        safety: SafetyView {
+            others,
+            obstacles: None,
+            obstacle_velocities: &[],
+        },
+    }
+}
+
 fn bench_step(c: &mut Criterion) {
     let obstacles = [
         Obstacle::Sphere {
@@ -80,21 +105,8 @@ fn bench_step(c: &mut Criterion) {
                 true => controller,
                 false => controller.with_safety(SafetyParams::off(RobotKind::Uav)),
             };
-            let input = StepInput {
-                id: "uav000",
-                q: Vec3::zeros(),
-                p: Vec3::new(0.1, 0.0, 0.0),
-                yaw_rad: 0.2,
-                neighbours: &ns,
-                obstacles: &obstacles,
-                goal: Some(&goal),
-                orientation: Some(&orientation),
-                safety: SafetyView {
-                    others: if filtered { &others } else { &[] },
-                    obstacles: None,
-                    obstacle_velocities: &[],
-                },
-            };
+            let seen: &[Other] = if filtered { &others } else { &[] };
+            let input = step_input(&ns, &obstacles, &goal, &orientation, seen);
             group.bench_with_input(BenchmarkId::new(name, n), &input, |b, input| {
                 b.iter(|| controller.step(black_box(input), black_box(0.02)))
             });
@@ -115,21 +127,7 @@ fn bench_step(c: &mut Criterion) {
             let mut controller =
                 Controller::new(RobotKind::Uav, gains, Formation::Lattice, limits.clone())
                     .with_safety(SafetyParams::off(RobotKind::Uav));
-            let input = StepInput {
-                id: "uav000",
-                q: Vec3::zeros(),
-                p: Vec3::new(0.1, 0.0, 0.0),
-                yaw_rad: 0.2,
-                neighbours: &ns,
-                obstacles: &obstacles,
-                goal: Some(&goal),
-                orientation: Some(&orientation),
-                safety: SafetyView {
-                    others: &[],
-                    obstacles: None,
-                    obstacle_velocities: &[],
-                },
-            };
+            let input = step_input(&ns, &obstacles, &goal, &orientation, &[]);
             group.bench_with_input(BenchmarkId::new(name, n), &input, |b, input| {
                 b.iter(|| controller.step(black_box(input), black_box(0.02)))
             });

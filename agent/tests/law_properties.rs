@@ -35,6 +35,26 @@ fn flock(max_n: usize) -> impl Strategy<Value = (Vec<Vec3>, Vec<Vec3>)> {
     })
 }
 
+/// Σ grad, Σ cons and the largest single term over a flock, and whether
+/// every integral term was zero.
+fn flock_sums(
+    g: &Gains,
+    formation: &Formation,
+    qs: &[Vec3],
+    ps: &[Vec3],
+) -> (Vec3, Vec3, f64, bool) {
+    let ids = ids(qs.len());
+    let (mut grad, mut cons, mut scale, mut no_int) = (Vec3::zeros(), Vec3::zeros(), 0.0f64, true);
+    for i in 0..qs.len() {
+        let t = flock_terms(g, formation, Dynamics::DoubleIntegrator, &ids, qs, ps, i);
+        grad += t.grad;
+        cons += t.cons;
+        scale = scale.max(t.grad.norm()).max(t.cons.norm());
+        no_int &= t.int == Vec3::zeros();
+    }
+    (grad, cons, scale, no_int)
+}
+
 fn shape_for(n: usize) -> Formation {
     // An irregular template so that d_ij differs between pairs.
     let template = (0..n)
@@ -59,19 +79,8 @@ proptest! {
     /// gradient and consensus forces sum to zero over a flock.
     #[test]
     fn gradient_and_consensus_sum_to_zero((qs, ps) in flock(6), shaped in any::<bool>()) {
-        let n = qs.len();
-        let ids = ids(n);
-        let g = Gains::default();
-        let formation = if shaped { shape_for(n) } else { Formation::Lattice };
-        let mut sum_grad = Vec3::zeros();
-        let mut sum_cons = Vec3::zeros();
-        let mut scale = 0.0f64;
-        for i in 0..n {
-            let t = flock_terms(&g, &formation, Dynamics::DoubleIntegrator, &ids, &qs, &ps, i);
-            sum_grad += t.grad;
-            sum_cons += t.cons;
-            scale = scale.max(t.grad.norm()).max(t.cons.norm());
-        }
+        let formation = if shaped { shape_for(qs.len()) } else { Formation::Lattice };
+        let (sum_grad, sum_cons, scale, _) = flock_sums(&Gains::default(), &formation, &qs, &ps);
         prop_assert!(sum_grad.norm() <= 1e-12 * (1.0 + scale), "Σ grad = {sum_grad:?}");
         prop_assert!(sum_cons.norm() <= 1e-12 * (1.0 + scale), "Σ cons = {sum_cons:?}");
     }
@@ -83,22 +92,12 @@ proptest! {
     /// too, whatever the shape.
     #[test]
     fn the_product_law_forces_sum_to_zero((qs, ps) in flock(8), shaped in any::<bool>()) {
-        let n = qs.len();
-        let ids = ids(n);
         let g = GainsConfig { law: Some(Law::Flockmesh), ..GainsConfig::default() }
             .resolve()
             .unwrap();
-        let formation = if shaped { shape_for(n) } else { Formation::Lattice };
-        let mut sum_grad = Vec3::zeros();
-        let mut sum_cons = Vec3::zeros();
-        let mut scale = 0.0f64;
-        for i in 0..n {
-            let t = flock_terms(&g, &formation, Dynamics::DoubleIntegrator, &ids, &qs, &ps, i);
-            prop_assert_eq!(t.int, Vec3::zeros());
-            sum_grad += t.grad;
-            sum_cons += t.cons;
-            scale = scale.max(t.grad.norm()).max(t.cons.norm());
-        }
+        let formation = if shaped { shape_for(qs.len()) } else { Formation::Lattice };
+        let (sum_grad, sum_cons, scale, no_int) = flock_sums(&g, &formation, &qs, &ps);
+        prop_assert!(no_int, "the product law has no integral");
         prop_assert!(sum_grad.norm() <= 1e-12 * (1.0 + scale), "Σ grad = {sum_grad:?}");
         prop_assert!(sum_cons.norm() <= 1e-12 * (1.0 + scale), "Σ cons = {sum_cons:?}");
     }
