@@ -123,25 +123,30 @@ fn lattice(run: &Run) -> Lattice {
     }
 }
 
-fn check(n: usize, k: f64, duration_s: f64) {
-    let run = simulate(&compact_flock("flockmesh", n, k, duration_s)).unwrap();
-    let l = lattice(&run);
+/// The bar for one quasi-lattice: closest pair ≥ 0.5·d, mean NN
+/// within 10 % of d, no NN above 1.2·d, one group.
+fn assert_one_lattice(l: &Lattice, what: &str) {
     eprintln!(
-        "product law, {n} UAVs, k = {k}: closest {:.3} m, final NN mean {:.4} m, max {:.4} m, {} group(s)",
+        "{what}: closest {:.3} m, final NN mean {:.4} m, max {:.4} m, {} group(s)",
         l.closest, l.nn_mean, l.nn_max, l.components
     );
-    assert!(l.closest >= 0.5 * D, "closest pair {} m", l.closest);
+    assert!(l.closest >= 0.5 * D, "{what}: closest pair {} m", l.closest);
     assert!(
         (l.nn_mean - D).abs() <= 0.1 * D,
-        "mean nearest neighbour {} m",
+        "{what}: mean nearest neighbour {} m",
         l.nn_mean
     );
     assert!(
         l.nn_max <= 1.2 * D,
-        "a UAV ends {} m from its nearest",
+        "{what}: a UAV ends {} m from its nearest",
         l.nn_max
     );
-    assert_eq!(l.components, 1, "the flock fragmented");
+    assert_eq!(l.components, 1, "{what}: the flock fragmented");
+}
+
+fn check(n: usize, k: f64, duration_s: f64) {
+    let run = simulate(&compact_flock("flockmesh", n, k, duration_s)).unwrap();
+    assert_one_lattice(&lattice(&run), &format!("product law, {n} UAVs, k = {k}"));
 }
 
 #[test]
@@ -170,12 +175,7 @@ fn the_shipped_flock_file_forms_one_lattice_both_ways() {
         .into_iter()
         .map(|filtered| {
             let l = lattice(&simulate(&s.clone().with_safety_enabled(filtered)).unwrap());
-            eprintln!(
-                "flock-50-compact (filter {filtered}): closest {:.3} m, final NN mean {:.4} m, max {:.4} m",
-                l.closest, l.nn_mean, l.nn_max
-            );
-            assert!(l.closest >= 0.5 * D && l.nn_max <= 1.2 * D && l.components == 1);
-            assert!((l.nn_mean - D).abs() <= 0.1 * D, "{}", l.nn_mean);
+            assert_one_lattice(&l, &format!("flock-50-compact (filter {filtered})"));
             l
         })
         .collect();
@@ -195,13 +195,8 @@ fn fifty_uavs_fly_to_a_goal_as_one_lattice() {
     let l = lattice(&run);
     let m = flockmesh_simbridge::metrics::compute(&s, &run);
     let goal = m.goal.as_ref().expect("a goal").error_final_m;
-    eprintln!(
-        "product law, 50 UAVs, k = 7, goal 2 m away: closest {:.3} m, final NN mean {:.4} m, max {:.4} m, goal error {:.4} m",
-        l.closest, l.nn_mean, l.nn_max, goal
-    );
-    assert!(l.closest >= 0.5 * D, "closest pair {} m", l.closest);
-    assert!((l.nn_mean - D).abs() <= 0.1 * D, "mean NN {} m", l.nn_mean);
-    assert!(l.nn_max <= 1.2 * D && l.components == 1);
+    eprintln!("product law, 50 UAVs, k = 7, goal 2 m away: goal error {goal:.4} m");
+    assert_one_lattice(&l, "product law, 50 UAVs, k = 7, goal 2 m away");
     assert!(goal < 0.05, "the centroid ends {goal} m from the goal");
 }
 

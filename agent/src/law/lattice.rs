@@ -46,11 +46,9 @@
 //! template within range (with the pair's `d_ij` as the unit), without a
 //! skeleton.
 
-use std::sync::Arc;
-
 use super::sigma::bump;
+use super::terms::{AlphaSums, CoreInput};
 use super::{Formation, Gains, LawError, NeighbourReport, NeighbourStatus, Vec3};
-use crate::law::Neighbour;
 
 /// β of the lune-based β-skeleton.
 pub const SKELETON_BETA: f64 = 1.5;
@@ -90,33 +88,16 @@ fn in_lune(a: &Vec3, b: &Vec3, m: &Vec3) -> bool {
     (m - c1).norm_squared() < radius2 && (m - c2).norm_squared() < radius2
 }
 
-/// What the product law's α part gives the rest of the step.
-pub(crate) struct Alpha {
-    /// `d·Σ f_ij n̂_ij` (the gradient before `c1α`).
-    pub gradient: Vec3,
-    /// `Σ w_ij (p_j − p_i)` (the caller multiplies by `c2α`).
-    pub consensus: Vec3,
-    /// Sum of the used neighbours' positions (for the orientation centroid).
-    pub q_sum: Vec3,
-    /// Position of the orientation agent, if it was used.
-    pub q_oa: Option<Vec3>,
-    /// The neighbours used, in input order.
-    pub used: Vec<Arc<str>>,
-}
-
-/// The product law's α terms for agent `id` at `q`, `p` among `neighbours`
-/// (in the caller's order; sums run in that order).
-#[allow(clippy::too_many_arguments)]
+/// The product law's α sums for `input`'s agent among its neighbours (in
+/// the caller's order; sums run in that order).
 pub(crate) fn alpha(
     gains: &Gains,
     formation: &Formation,
-    id: &str,
-    q: Vec3,
-    p: Vec3,
-    neighbours: &[&Neighbour],
+    input: &CoreInput,
     orientation_agent: Option<&str>,
     report: Option<&mut Vec<NeighbourReport>>,
-) -> Result<Alpha, LawError> {
+) -> Result<AlphaSums, LawError> {
+    let (id, q, p, neighbours) = (input.id, input.q, input.p, input.neighbours);
     // The report keeps the input order although the used candidates are
     // summed in a second pass.
     let mut rows: Option<Vec<Option<NeighbourReport>>> =
@@ -159,7 +140,7 @@ pub(crate) fn alpha(
     let consensus_range = CONSENSUS_RANGE.min(s_r) * d;
     let consensus_range2 = consensus_range * consensus_range;
     let deg_i = near.iter().filter(|e| e.2 < consensus_range).count();
-    let mut out = Alpha {
+    let mut out = AlphaSums {
         gradient: Vec3::zeros(),
         consensus: Vec3::zeros(),
         q_sum: q,
@@ -232,7 +213,7 @@ pub(crate) fn alpha(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::law::GainsConfig;
+    use crate::law::{GainsConfig, Neighbour};
 
     fn gains(k: f64) -> Gains {
         GainsConfig {
@@ -252,20 +233,19 @@ mod tests {
         }
     }
 
-    fn run(g: &Gains, q: [f64; 3], others: &[Neighbour]) -> (Alpha, Vec<NeighbourReport>) {
+    fn run(g: &Gains, q: [f64; 3], others: &[Neighbour]) -> (AlphaSums, Vec<NeighbourReport>) {
         let refs: Vec<&Neighbour> = others.iter().collect();
+        let input = CoreInput {
+            id: "me",
+            q: Vec3::from(q),
+            p: Vec3::zeros(),
+            neighbours: &refs,
+            obstacles: &[],
+            goal: None,
+            orientation: None,
+        };
         let mut rep = Vec::new();
-        let a = alpha(
-            g,
-            &Formation::Lattice,
-            "me",
-            Vec3::from(q),
-            Vec3::zeros(),
-            &refs,
-            None,
-            Some(&mut rep),
-        )
-        .unwrap();
+        let a = alpha(g, &Formation::Lattice, &input, None, Some(&mut rep)).unwrap();
         (a, rep)
     }
 

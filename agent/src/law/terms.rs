@@ -215,14 +215,27 @@ pub(crate) fn validate(input: &CoreInput, state: &LawState, dt: f64) -> Result<(
     Ok(())
 }
 
-/// The thesis's α sums: `e_i = Σ φ_α n_ij`, `Σ a_ij (p_j − p_i)`, the
-/// centroid sum, the orientation agent's position and the ids used.
-type AlphaSums = (Vec3, Vec3, Vec3, Option<Vec3>, Vec<std::sync::Arc<str>>);
+/// What a law's α part hands the rest of the step (either law).
+pub(crate) struct AlphaSums {
+    /// The gradient before `c1α`: the thesis's `e_i = Σ φ_α n_ij`, the
+    /// product law's `d·Σ f(s) n̂_ij`.
+    pub gradient: Vec3,
+    /// The consensus before `c2α`: `Σ a_ij (p_j − p_i)` or `Σ w_ij (p_j − p_i)`.
+    pub consensus: Vec3,
+    /// This agent's position plus the used neighbours' (for the centroid).
+    pub q_sum: Vec3,
+    /// Position of the orientation agent, if it is this agent or was used.
+    pub q_oa: Option<Vec3>,
+    /// The neighbours used, in input order.
+    pub used: Vec<std::sync::Arc<str>>,
+}
 
+/// The thesis's α sums.
 fn thesis_alpha(
     gains: &Gains,
     formation: &Formation,
     input: &CoreInput,
+    orientation_agent: Option<&str>,
     mut report: Option<&mut LawReport>,
 ) -> Result<AlphaSums, LawError> {
     let eps = gains.epsilon;
@@ -233,7 +246,6 @@ fn thesis_alpha(
     let mut cons_sum = Vec3::zeros();
     let mut q_sum = q;
     let mut used = Vec::with_capacity(input.neighbours.len());
-    let orientation_agent = input.orientation.map(|o| o.agent.as_str());
     let mut q_oa = if orientation_agent == Some(input.id) {
         Some(q)
     } else {
@@ -292,7 +304,13 @@ fn thesis_alpha(
         }
     }
 
-    Ok((e_i, cons_sum, q_sum, q_oa, used))
+    Ok(AlphaSums {
+        gradient: e_i,
+        consensus: cons_sum,
+        q_sum,
+        q_oa,
+        used,
+    })
 }
 
 /// The law proper. Inputs must have passed [`validate`]. Returns the terms,
@@ -314,21 +332,27 @@ pub(crate) fn evaluate(
 
     // α: formation gradient, consensus, integral error.
     let orientation_agent = input.orientation.map(|o| o.agent.as_str());
-    let (e_i, cons_sum, q_sum, q_oa, used) = match gains.law {
-        Law::Thesis => thesis_alpha(gains, formation, input, report.as_deref_mut())?,
-        Law::Flockmesh => {
-            let a = super::lattice::alpha(
-                gains,
-                formation,
-                input.id,
-                input.q,
-                input.p,
-                input.neighbours,
-                orientation_agent,
-                report.as_deref_mut().map(|r| &mut r.neighbours),
-            )?;
-            (a.gradient, a.consensus, a.q_sum, a.q_oa, a.used)
-        }
+    let AlphaSums {
+        gradient: e_i,
+        consensus: cons_sum,
+        q_sum,
+        q_oa,
+        used,
+    } = match gains.law {
+        Law::Thesis => thesis_alpha(
+            gains,
+            formation,
+            input,
+            orientation_agent,
+            report.as_deref_mut(),
+        )?,
+        Law::Flockmesh => super::lattice::alpha(
+            gains,
+            formation,
+            input,
+            orientation_agent,
+            report.as_deref_mut().map(|r| &mut r.neighbours),
+        )?,
     };
 
     // β: obstacles.
