@@ -97,7 +97,7 @@ fn bench_step(c: &mut Criterion) {
         for (name, filtered) in [("bare", false), ("filtered", true)] {
             let controller = Controller::new(
                 RobotKind::Uav,
-                Gains::default(),
+                Gains::thesis(),
                 Formation::Lattice,
                 limits.clone(),
             );

@@ -528,6 +528,9 @@ pub struct Explanation {
     pub obstacles: Vec<ObstacleView>,
     /// Orientation term inputs, when a reference is given.
     pub orientation: Option<OrientationReport>,
+    /// The product law: the sphere navigation was routed around.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub route: Option<crate::law::route::Route>,
     /// The command.
     pub command: CommandView,
     /// Controller state before the step.
@@ -601,6 +604,7 @@ pub fn explain(snapshot: &Snapshot) -> Result<Explanation, ExplainError> {
             .collect(),
         obstacles,
         orientation: report.orientation,
+        route: report.route,
         command: CommandView {
             world_velocity: world_velocity.into(),
             body_velocity: body_velocity.into(),
@@ -806,6 +810,17 @@ pub fn render_table(e: &Explanation) -> String {
             o.agent_visible,
             opt(o.delta_c_rad),
             opt(o.error_rad)
+        );
+    }
+
+    if let Some(r) = &e.route {
+        let _ = writeln!(
+            s,
+            "\nnavigation routed around obstacle {} via ({:.4}, {:.4}, {:.4})",
+            r.obstacle,
+            z(r.waypoint.x),
+            z(r.waypoint.y),
+            z(r.waypoint.z)
         );
     }
 

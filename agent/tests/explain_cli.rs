@@ -79,7 +79,7 @@ fn toml_example_matches_a_direct_library_call() {
         d: Some(0.5),
         k: Some(7.0),
         ratio: Some(0.8),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     }
     .resolve()
     .unwrap();
@@ -309,7 +309,7 @@ fn the_product_law_is_explained_in_the_same_slots() {
         &text[..start],
         &text[end..]
     )
-    .replace("[gains]\n", "[gains]\nlaw = \"flockmesh\"\n");
+    .replace("law = \"thesis\"", "law = \"flockmesh\"");
     assert!(text.contains("law = \"flockmesh\""));
     let path = write_temp("flockmesh-snapshot.toml", &text);
     let j = json_of(&path);
@@ -362,4 +362,31 @@ fn the_product_law_is_explained_in_the_same_slots() {
     for needle in ["law flockmesh", "pair_f", "w_ij", "skeleton edge"] {
         assert!(table.contains(needle), "no {needle:?} in\n{table}");
     }
+    // The goal lies behind the sphere here only once it is moved onto the
+    // path: then navigation is routed round it, and both outputs say so.
+    assert!(j.get("route").is_none(), "{}", j["route"]);
+    assert!(!table.contains("navigation routed"));
+    let on_path = text.replace("centre = [-0.5, -0.2, 1.0]", "centre = [-0.7, 0.1, 1.0]");
+    assert_ne!(on_path, text);
+    let path = write_temp("flockmesh-routed.toml", &on_path);
+    let j = json_of(&path);
+    assert_eq!(j["route"]["obstacle"], 0, "{}", j["route"]);
+    // The waypoint is as far from the centre navigated as the goal is.
+    let arr = |v: &Value| {
+        Vec3::new(
+            v[0].as_f64().unwrap(),
+            v[1].as_f64().unwrap(),
+            v[2].as_f64().unwrap(),
+        )
+    };
+    let centre = arr(&j["orientation"]["centroid"]);
+    let goal = Vec3::new(-1.55, 0.0, 1.0);
+    let waypoint = arr(&j["route"]["waypoint"]);
+    assert!(((waypoint - centre).norm() - (goal - centre).norm()).abs() < 1e-9);
+    let out = explain(&[path.to_str().unwrap()]);
+    let table = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        table.contains("navigation routed around obstacle 0 via"),
+        "{table}"
+    );
 }

@@ -119,7 +119,7 @@ fn rk4(g: &Gains, f: &Formation, ids: &[String], qs: &mut [Vec3], ps: &mut [Vec3
 fn run(formation: Formation, mut qs: Vec<Vec3>, mut ps: Vec<Vec3>, seconds: f64) {
     let g = GainsConfig {
         c3_alpha: Some(0.0),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     }
     .resolve()
     .unwrap();

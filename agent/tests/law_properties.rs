@@ -80,7 +80,7 @@ proptest! {
     #[test]
     fn gradient_and_consensus_sum_to_zero((qs, ps) in flock(6), shaped in any::<bool>()) {
         let formation = if shaped { shape_for(qs.len()) } else { Formation::Lattice };
-        let (sum_grad, sum_cons, scale, _) = flock_sums(&Gains::default(), &formation, &qs, &ps);
+        let (sum_grad, sum_cons, scale, _) = flock_sums(&Gains::thesis(), &formation, &qs, &ps);
         prop_assert!(sum_grad.norm() <= 1e-12 * (1.0 + scale), "Σ grad = {sum_grad:?}");
         prop_assert!(sum_cons.norm() <= 1e-12 * (1.0 + scale), "Σ cons = {sum_cons:?}");
     }
@@ -92,7 +92,7 @@ proptest! {
     /// too, whatever the shape.
     #[test]
     fn the_product_law_forces_sum_to_zero((qs, ps) in flock(8), shaped in any::<bool>()) {
-        let g = GainsConfig { law: Some(Law::Flockmesh), ..GainsConfig::default() }
+        let g = GainsConfig { law: Some(Law::Flockmesh), ..GainsConfig::thesis() }
             .resolve()
             .unwrap();
         let formation = if shaped { shape_for(qs.len()) } else { Formation::Lattice };
@@ -110,7 +110,7 @@ proptest! {
         ps in proptest::collection::vec(vec_in(-1.0, 1.0), 5),
     ) {
         let ids = ids(5);
-        let g = Gains::default();
+        let g = Gains::thesis();
         let mut sum = Vec3::zeros();
         for i in 0..5 {
             let t = flock_terms(&g, &Formation::Lattice, Dynamics::DoubleIntegrator, &ids, &qs, &ps, i);
@@ -130,7 +130,7 @@ proptest! {
     ) {
         let n = qs.len();
         let ids = ids(n);
-        let g = Gains::default();
+        let g = Gains::thesis();
         let rot = Rotation3::from_axis_angle(&axis, angle);
         let qs2: Vec<Vec3> = qs.iter().map(|q| rot * q + shift).collect();
         let ps2: Vec<Vec3> = ps.iter().map(|p| rot * p).collect();
@@ -151,7 +151,7 @@ proptest! {
     fn u_alpha_rotates_about_z((qs, ps) in flock(5), angle in -3.2f64..3.2) {
         let n = qs.len();
         let ids = ids(n);
-        let g = Gains::default();
+        let g = Gains::thesis();
         let rot = Rotation3::from_axis_angle(&Vec3::z_axis(), angle);
         let qs2: Vec<Vec3> = qs.iter().map(|q| rot * q).collect();
         let ps2: Vec<Vec3> = ps.iter().map(|p| rot * p).collect();
@@ -178,7 +178,7 @@ proptest! {
         angle in -3.2f64..3.2,
         shift in vec_in(-10.0, 10.0),
     ) {
-        let g = Gains::default();
+        let g = Gains::thesis();
         let rot = Rotation3::from_axis_angle(&axis, angle);
         let terms = |m: &dyn Fn(Vec3) -> Vec3, r: &dyn Fn(Vec3) -> Vec3| {
             let obstacles = [
@@ -255,7 +255,7 @@ proptest! {
 
 #[test]
 fn inside_a_sphere_the_push_is_outwards_and_finite() {
-    let g = Gains::default();
+    let g = Gains::thesis();
     let centre = Vec3::new(1.0, 0.0, 0.0);
     let sphere = [Obstacle::Sphere {
         centre,
@@ -309,7 +309,7 @@ fn beta_repulsion_by_hand() {
     // φ_β = σ1(0.0199800 − 0.0796825) − 1 = −0.0595964 − 1 = −1.0595964,
     // n̂ = (0,0,−0.2)/√1.004 = (0,0,−0.1996012),
     // beta = 0.3 · −1.0595964 · −0.1996012 = +0.0634490 ẑ.
-    let g = Gains::default();
+    let g = Gains::thesis();
     let wall = [Obstacle::Wall {
         point: Vec3::zeros(),
         normal: Vec3::z(),

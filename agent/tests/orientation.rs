@@ -23,7 +23,7 @@ fn simulate(dynamics: Dynamics, start_deg: f64, reference_deg: f64) -> Vec<f64> 
     let mut cfg = GainsConfig {
         c1_delta: Some(0.5),
         c3_alpha: Some(0.0),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     };
     let dt;
     let steps;
@@ -150,7 +150,7 @@ fn orientation_by_hand() {
     // α = π/2, t̂_a = ẑ × (1,0,0)/1 = (0,1,0), δ = 0.4 · π/2 · ŷ = 0.6283185 ŷ.
     let gains = GainsConfig {
         c1_delta: Some(0.4),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     }
     .resolve()
     .unwrap();

@@ -10,7 +10,7 @@ fn resolve_toml(text: &str) -> Result<flockmesh_agent::law::Gains, String> {
 
 #[test]
 fn table_6_1_defaults_and_derivations() {
-    let g = GainsConfig::default().resolve().unwrap();
+    let g = GainsConfig::thesis().resolve().unwrap();
     assert_eq!(
         (g.c1_alpha, g.c3_alpha, g.c1_gamma, g.k, g.h_alpha),
         (0.2, 0.09, 0.25, 7.0, 0.2)
@@ -31,8 +31,13 @@ fn table_6_1_defaults_and_derivations() {
 
 #[test]
 fn derivations_follow_the_given_values() {
-    let g = resolve_toml("c1_alpha = 0.49\nc1_beta = 1.0\nd = 0.8\nk = 5\nratio = 0.5").unwrap();
+    // The thesis's c2α = 2√c1α; the product law keeps its own c2α.
+    let g = resolve_toml(
+        "law = \"thesis\"\nc1_alpha = 0.49\nc1_beta = 1.0\nd = 0.8\nk = 5\nratio = 0.5",
+    )
+    .unwrap();
     assert_relative_eq!(g.c2_alpha, 1.4, epsilon = 1e-12); // 2√0.49
+    assert_eq!(resolve_toml("c1_alpha = 0.49").unwrap().c2_alpha, 3.0);
     assert_relative_eq!(g.c2_beta, 2.0, epsilon = 1e-12); // 2√1
     assert_relative_eq!(g.r, 4.0, epsilon = 1e-12); // 5·0.8
     assert_relative_eq!(g.d_obs, 0.4, epsilon = 1e-12); // 0.5·0.8
@@ -90,7 +95,7 @@ fn refusals_name_field_and_value() {
     }
     let err = GainsConfig {
         h_alpha: Some(1.2),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     }
     .resolve()
     .unwrap_err();
@@ -128,7 +133,7 @@ fn overlay_prefers_the_override() {
 
 #[test]
 fn gains_serialise_under_thesis_names() {
-    let g = GainsConfig::default().resolve().unwrap();
+    let g = GainsConfig::thesis().resolve().unwrap();
     let v = serde_json::to_value(&g).unwrap();
     assert_eq!(v["c1_alpha"], 0.2);
     assert_eq!(v["navigation"], "linear");

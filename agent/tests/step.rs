@@ -61,7 +61,7 @@ fn body_frame_rotation() {
     // Through the controller: a UGV pulled towards +x, facing +y.
     let mut c = Controller::new(
         RobotKind::Ugv,
-        Gains::default(),
+        Gains::thesis(),
         Formation::Lattice,
         Limits::default(),
     );
@@ -101,7 +101,7 @@ fn body_frame_rotation() {
 #[test]
 fn ugv_excludes_damping_terms() {
     let (ns, obs, goal) = scene();
-    let g = Gains::default();
+    let g = Gains::thesis();
     let mut ugv = Controller::new(
         RobotKind::Ugv,
         g.clone(),
@@ -167,7 +167,7 @@ fn uav_integrates_and_saturates() {
         q_r: Vec3::new(-10.0, 0.0, 0.0),
         p_r: Vec3::zeros(),
     };
-    let mut c = Controller::new(RobotKind::Uav, Gains::default(), Formation::Lattice, limits)
+    let mut c = Controller::new(RobotKind::Uav, Gains::thesis(), Formation::Lattice, limits)
         .with_state(ControllerState {
             law: LawState::default(),
             velocity_setpoint: Vec3::new(0.0, 0.1, 0.0),
@@ -216,7 +216,7 @@ fn geofence_zeroes_outward_components() {
     };
     // The clamp itself, without the safety filter (which brakes towards a
     // fence face before the clamp is needed).
-    let mut c = Controller::new(RobotKind::Ugv, Gains::default(), Formation::Lattice, limits)
+    let mut c = Controller::new(RobotKind::Ugv, Gains::thesis(), Formation::Lattice, limits)
         .with_safety(flockmesh_agent::safety::SafetyParams::off(RobotKind::Ugv));
     let goal = Goal {
         q_r: Vec3::new(5.0, 5.0, 0.0),
@@ -257,7 +257,7 @@ fn non_finite_inputs_name_the_field_and_do_not_advance() {
     let (ns, obs, goal) = scene();
     let mut c = Controller::new(
         RobotKind::Uav,
-        Gains::default(),
+        Gains::thesis(),
         Formation::Lattice,
         Limits::default(),
     );
@@ -401,7 +401,7 @@ fn neighbours_are_sorted_and_unique() {
     sorted.sort_by(|a, b| a.id.cmp(&b.id));
     let mut c1 = Controller::new(
         RobotKind::Uav,
-        Gains::default(),
+        Gains::thesis(),
         Formation::Lattice,
         Limits::default(),
     );
@@ -422,7 +422,7 @@ fn neighbours_are_sorted_and_unique() {
 fn shape_with_missing_member_is_a_clear_error() {
     let (ns, obs, goal) = scene();
     let f = Formation::triangle(0.5, &["a", "b2", "x"]).unwrap();
-    let mut c = Controller::new(RobotKind::Uav, Gains::default(), f, Limits::default());
+    let mut c = Controller::new(RobotKind::Uav, Gains::thesis(), f, Limits::default());
     // b1 is within range but has no template point.
     assert_eq!(
         c.step(&input(&ns, &obs, &goal), 0.02).unwrap_err(),
@@ -436,7 +436,7 @@ fn adaptive_gain_by_hand() {
     // b = 0.5: c1α (1 − b)^0.3 = 0.2 · 0.5^0.3 = 0.2 · 0.8122524 = 0.1624505.
     let g = GainsConfig {
         adaptive_decay: Some(0.5),
-        ..GainsConfig::default()
+        ..GainsConfig::thesis()
     }
     .resolve()
     .unwrap();
@@ -491,7 +491,7 @@ proptest! {
     ) {
         let goal = Goal { q_r: Vec3::new(gx, gy, gz), p_r: Vec3::zeros() };
         let limits = Limits { max_speed: None, max_accel: Some(max_accel), geofence: None };
-        let mut c = Controller::new(RobotKind::Uav, Gains::default(), Formation::Lattice, limits);
+        let mut c = Controller::new(RobotKind::Uav, Gains::thesis(), Formation::Lattice, limits);
         let out = c.step(&StepInput {
             id: "a", q: Vec3::zeros(), p: Vec3::zeros(), yaw_rad: 0.3,
             neighbours: &[], obstacles: &[], goal: Some(&goal), orientation: None,

@@ -92,7 +92,44 @@ enum Command {
         /// `--over realtime`: the agent binary (default: next to this one).
         #[arg(long)]
         agent_bin: Option<PathBuf>,
+        /// Fly this law for both kinds instead of the file's: a gains table
+        /// on another law loses its α gains (c1_alpha c2_alpha c3_alpha
+        /// h_alpha a b epsilon), which mean something else under this one,
+        /// and keeps every other value; a table already on this law is
+        /// left as it is (docs/thesis-reproduction.md).
+        #[arg(long, value_enum)]
+        law: Option<LawArg>,
     },
+}
+
+/// `--law`: the law both kinds fly, overriding the file's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum LawArg {
+    /// The thesis's law (DESIGN §3).
+    Thesis,
+    /// The product law (docs/product-law.md).
+    Flockmesh,
+}
+
+impl From<LawArg> for flockmesh_agent::law::Law {
+    fn from(l: LawArg) -> Self {
+        match l {
+            LawArg::Thesis => flockmesh_agent::law::Law::Thesis,
+            LawArg::Flockmesh => flockmesh_agent::law::Law::Flockmesh,
+        }
+    }
+}
+
+/// The scenario text at `path`, under `law` when given (the file's α gains
+/// dropped, see `scenario::law`).
+fn scenario_text(path: &std::path::Path, law: Option<LawArg>) -> Result<String> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    match law {
+        None => Ok(text),
+        Some(law) => flockmesh_simbridge::scenario::law::with_law(&text, law.into())
+            .with_context(|| format!("{}: --law needs a well-formed file", path.display())),
+    }
 }
 
 /// Where a study's cells run.
@@ -180,6 +217,14 @@ struct RunArgs {
     /// the scenario's [safety] enabled). Robots may then collide.
     #[arg(long)]
     no_safety: bool,
+    /// Fly this law for both kinds instead of the file's: a gains table
+    /// on another law loses its α gains (c1_alpha c2_alpha c3_alpha
+    /// h_alpha a b epsilon), which mean something else under this one,
+    /// and keeps every other value; a table already on this law is
+    /// left as it is (docs/thesis-reproduction.md).
+    #[arg(long, value_enum)]
+    law: Option<LawArg>,
+
     /// Write into a non-empty run folder (the run's own files are replaced).
     #[arg(long)]
     force: bool,
@@ -213,7 +258,8 @@ fn main() -> ExitCode {
             over,
             out,
             agent_bin,
-        } => study(&scenario, &delays_ms, &losses, over, out, agent_bin),
+            law,
+        } => study(&scenario, &delays_ms, &losses, over, out, agent_bin, law),
     };
     match result {
         Ok(code) => code,
@@ -231,10 +277,10 @@ fn study(
     over: Over,
     out: Option<PathBuf>,
     agent_bin: Option<PathBuf>,
+    law: Option<LawArg>,
 ) -> anyhow::Result<ExitCode> {
     use flockmesh_simbridge::network_effects::{self as ne, Outcome, StudyError};
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = scenario_text(path, law)?;
     let origin = path.display().to_string();
     let cells = match over {
         Over::Pure => ne::sweep(&text, &origin, delays_ms, losses)?,
@@ -366,7 +412,13 @@ fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
 }
 
 fn run(args: &RunArgs) -> Result<ExitCode> {
-    let mut scenario = Scenario::load(&args.scenario)?;
+    let mut scenario = match args.law {
+        None => Scenario::load(&args.scenario)?,
+        Some(law) => Scenario::from_toml_str(
+            &scenario_text(&args.scenario, Some(law))?,
+            &args.scenario.display().to_string(),
+        )?,
+    };
     if let Some(seed) = args.seed {
         scenario = scenario.with_seed(seed);
     }

@@ -167,3 +167,77 @@ fn unknown_mode_is_a_usage_error() {
         .expect("run");
     assert_eq!(output.status.code(), Some(2));
 }
+
+/// `--law` flies a thesis file under the product law: its α gains dropped
+/// (the product law's defaults in resolved.json), everything else kept;
+/// `study --law` takes the same option.
+#[test]
+fn law_flag_flies_the_other_law_with_its_own_alpha_gains() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/6.1.5-uav-ugv.toml"
+    );
+    let resolved = |extra: &[&str], name: &str| -> serde_json::Value {
+        let out = dir.path().join(name);
+        let output = bin()
+            .args([
+                "run",
+                file,
+                "--mode",
+                "pure",
+                "--no-plots",
+                "--duration",
+                "0.2",
+                "--out",
+            ])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .expect("run the binary");
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        serde_json::from_str(&std::fs::read_to_string(out.join("resolved.json")).unwrap()).unwrap()
+    };
+    let thesis = resolved(&[], "thesis");
+    let product = resolved(&["--law", "flockmesh"], "product");
+    for kind in ["uav", "ugv"] {
+        let (t, p) = (&thesis["gains"][kind], &product["gains"][kind]);
+        assert_eq!(t["law"], "thesis", "{kind}");
+        assert_eq!(p["law"], "flockmesh", "{kind}");
+        assert_eq!(p["c1_alpha"], 0.5, "{kind}");
+        assert_eq!(p["c3_alpha"], 0.0, "{kind}");
+        for kept in [
+            "c1_gamma", "c2_gamma", "k", "d", "c1_beta", "c1_delta", "d_obs",
+        ] {
+            assert_eq!(p[kept], t[kept], "{kind}.{kept}");
+        }
+    }
+    let study = bin()
+        .args([
+            "study",
+            file,
+            "--delays-ms",
+            "0",
+            "--losses",
+            "0",
+            "--law",
+            "flockmesh",
+        ])
+        .output()
+        .expect("run the binary");
+    assert!(
+        study.status.success(),
+        "{}",
+        String::from_utf8_lossy(&study.stderr)
+    );
+    let bad = bin()
+        .args(["run", file, "--law", "olfati"])
+        .output()
+        .expect("run the binary");
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("flockmesh"));
+}

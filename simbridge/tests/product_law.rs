@@ -6,7 +6,9 @@
 
 use std::path::PathBuf;
 
+use flockmesh_agent::law::Vec3;
 use flockmesh_simbridge::runner::Run;
+use flockmesh_simbridge::scenario::AgentKind;
 use flockmesh_simbridge::{simulate, Scenario};
 
 const D: f64 = 0.5;
@@ -217,4 +219,180 @@ fn two_hundred_uavs_form_one_lattice_at_k_1_2() {
 #[test]
 fn two_hundred_uavs_form_one_lattice_at_k_7() {
     check(200, 7.0, 30.0);
+}
+
+fn shipped(file: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios")
+        .join(file)
+}
+
+/// `file`'s text with every agent's start scaled about the agents'
+/// centroid in x and y by `scale` (the docs' 0.4×–1.0× sweep of 6.1.2's
+/// first start is 0.67×–1.67× of the shipped one), with `edits` applied.
+fn variant(file: &str, scale: f64, edits: &[(&str, &str)]) -> Scenario {
+    let mut text = std::fs::read_to_string(shipped(file)).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{file} has no {from:?}");
+        text = text.replacen(from, to, 1);
+    }
+    // The `q = [x, y, z]` line after each `[[agents]]`.
+    let starts: Vec<(usize, usize, [f64; 3])> = text
+        .match_indices("[[agents]]")
+        .map(|(at, _)| {
+            let begin = at + text[at..].find("\nq = [").unwrap() + 1;
+            let end = begin + text[begin..].find(']').unwrap() + 1;
+            let v: Vec<f64> = text[begin + 5..end - 1]
+                .split(',')
+                .map(|x| x.trim().parse().unwrap())
+                .collect();
+            (begin, end, [v[0], v[1], v[2]])
+        })
+        .collect();
+    let n = starts.len() as f64;
+    let cx = starts.iter().map(|s| s.2[0]).sum::<f64>() / n;
+    let cy = starts.iter().map(|s| s.2[1]).sum::<f64>() / n;
+    for (begin, end, q) in starts.into_iter().rev() {
+        let line = format!(
+            "q = [{:?}, {:?}, {:?}]",
+            cx + (q[0] - cx) * scale,
+            cy + (q[1] - cy) * scale,
+            q[2]
+        );
+        text.replace_range(begin..end, &line);
+    }
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("{file}-{scale}-{}.toml", edits.len()));
+    std::fs::write(&path, text).unwrap();
+    Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Orientation converges under the product law from every start of the
+/// sweep (the thesis's law ends 2–77° off over the same sweep, its integral
+/// absorbing the orientation term): error ≤ 1°, formation error ≤ 1 cm,
+/// the shipped safety filter on.
+#[test]
+fn orientation_converges_from_every_start_of_the_sweep() {
+    for file in [
+        "product-6.1.2-orientation.toml",
+        "product-6.2.2-orientation.toml",
+        "product-B.1.2-orientation.toml",
+        "product-B.2.2-orientation.toml",
+    ] {
+        for scale in [0.667, 0.833, 1.0, 1.333, 1.667] {
+            let s = variant(file, scale, &[]);
+            let m = flockmesh_simbridge::metrics::compute(&s, &simulate(&s).unwrap());
+            let o = m.orientation.as_ref().unwrap().error_final_abs_deg;
+            let f = m.formation.as_ref().unwrap().error_final_mean_m.unwrap();
+            eprintln!("{file} x{scale}: orientation {o:.3} deg, formation {f:.5} m");
+            assert!(o <= 1.0, "{file} x{scale}: orientation {o} deg");
+            assert!(f <= 0.01, "{file} x{scale}: formation {f} m");
+        }
+    }
+}
+
+/// The premise of the sweep: the thesis's law on the same starts ends
+/// more than 1° off from some of them.
+#[test]
+fn the_thesis_law_leaves_an_orientation_error_on_the_same_sweep() {
+    let worst = [0.667, 1.667]
+        .into_iter()
+        .map(|scale| {
+            let s = variant("6.1.2-formation-orientation.toml", scale, &[]);
+            let m = flockmesh_simbridge::metrics::compute(&s, &simulate(&s).unwrap());
+            m.orientation.unwrap().error_final_abs_deg
+        })
+        .fold(0.0, f64::max);
+    assert!(
+        worst > 5.0,
+        "premise: thesis law ends {worst} deg off at worst"
+    );
+}
+
+/// 6.2.5.1 under the product law: the UGV ends on the commanded side (the
+/// thesis's law leaves it 175° off) at d_ugv.
+#[test]
+fn the_ugv_ends_on_the_commanded_side() {
+    let s = Scenario::load(shipped("product-6.2.5.1-uav-ugv.toml")).unwrap();
+    let m = flockmesh_simbridge::metrics::compute(&s, &simulate(&s).unwrap());
+    let u = &m.ugvs[0];
+    let (angle, error) = (u.final_angle_error_deg.unwrap(), u.final_error_m.unwrap());
+    eprintln!("{}: angle {angle:.3} deg, error {error:.4} m", u.ugv);
+    assert!(angle.abs() <= 2.0, "{u:?}");
+    assert!(error <= 0.05, "{u:?}");
+}
+
+/// The three groups of product-coord-3ugv-12uav stay apart with the filter
+/// off: for 600 s without delay and for 300 s with 10 ticks of neighbour
+/// delay (the thesis's law merges them in 126 s and 52 s with one tick).
+#[test]
+fn the_coord_groups_stay_apart_without_the_filter() {
+    let file = "product-coord-3ugv-12uav.toml";
+    for (edits, what) in [
+        (vec![], "600 s, no delay"),
+        (
+            vec![
+                ("duration_s = 600.0", "duration_s = 300.0"),
+                ("neighbour_delay_ticks = 0", "neighbour_delay_ticks = 10"),
+            ],
+            "300 s, 10 ticks of delay",
+        ),
+    ] {
+        let s = variant(file, 1.0, &edits).with_safety_enabled(false);
+        let run = simulate(&s).unwrap();
+        let m = flockmesh_simbridge::metrics::compute(&s, &run);
+        let closest = m.safety.closest_uav_pair.as_ref().unwrap().min_distance_m;
+        // Three groups of four: the UAVs within 1.5 m of each UAV (its
+        // group; the groups start 4 m apart).
+        let last = run.ticks.last().unwrap();
+        let uavs: Vec<Vec3> = run
+            .agents
+            .iter()
+            .zip(&last.agents)
+            .filter(|(info, _)| info.kind == AgentKind::Uav)
+            .map(|(_, a)| a.q)
+            .collect();
+        let mut groups: Vec<Vec<usize>> = Vec::new();
+        for a in &uavs {
+            let near: Vec<usize> = (0..uavs.len())
+                .filter(|&j| (uavs[j] - a).norm() < 1.5)
+                .collect();
+            if !groups.contains(&near) {
+                groups.push(near);
+            }
+        }
+        eprintln!("{what}: closest {closest:.3} m, groups {groups:?}");
+        assert!(closest >= 0.3, "{what}: closest pair {closest} m");
+        assert_eq!(groups.len(), 3, "{what}: groups {groups:?}");
+        assert!(
+            groups.iter().all(|g| g.len() == 4),
+            "{what}: groups {groups:?}"
+        );
+    }
+}
+
+/// A lone UAV flying exactly at the centre of a sphere, with no noise to
+/// break the symmetry: the safety filter alone would hold it in front
+/// (measured: it stays 1.82 m from the goal); the routed navigation takes
+/// it round, clear of the surface.
+#[test]
+fn a_head_on_uav_goes_round_the_sphere() {
+    let text = "[scenario]\nname = \"head-on\"\ntitle = \"head-on\"\n\
+        source = \"simbridge/tests/product_law.rs\"\nnotes = \"generated\"\n\
+        dt_s = 0.02\nduration_s = 60.0\nseed = 1\nneighbour_delay_ticks = 0\n\n\
+        [gains.uav]\nlaw = \"flockmesh\"\nc1_gamma = 0.05\nc2_gamma = 0.447214\n\
+        k = 7.0\nd = 0.5\nh_beta = 0.9\nratio = 0.6\n\n[formation]\nkind = \"lattice\"\n\n\
+        [[agents]]\nid = \"uav1\"\nkind = \"uav\"\nq = [-1.6, 0.0, 1.0]\n\n\
+        [goal]\nq = [1.42, 0.0, 1.0]\np = [0.0, 0.0, 0.0]\n\n\
+        [[obstacles]]\nid = \"o1\"\nkind = \"sphere\"\ncentre = [0.0, 0.0, 1.0]\nradius = 0.25\n\n\
+        [limits.uav]\nmax_speed = 1.0\n\n[models]\nuav = \"zoh\"\n";
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("head-on.toml");
+    std::fs::write(&path, text).unwrap();
+    let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let m = flockmesh_simbridge::metrics::compute(&s, &simulate(&s).unwrap());
+    let goal = m.goal.as_ref().unwrap().error_final_m;
+    let surface = m.obstacles.as_ref().unwrap().pairs[0].min_distance_m;
+    eprintln!("head-on: goal error {goal:.4} m, closest to the surface {surface:.3} m");
+    assert!(goal <= 0.05, "stalled {goal} m from the goal");
+    assert!(surface >= 0.15, "{surface} m from the surface");
 }

@@ -406,8 +406,9 @@ fn a_valid_scenario_resolves_defaults_and_sorts_agents() {
     assert_eq!(s.neighbour_delay_ticks(), 1);
     let ids: Vec<&str> = s.agents().iter().map(|a| a.id.as_str()).collect();
     assert_eq!(ids, ["uav1", "uav2", "uav3", "uav4"]);
-    // Table 6.1 defaults through the agent crate; r = k d.
-    assert_eq!(s.gains_uav().c1_alpha, 0.2);
+    // The product law's defaults through the agent crate; r = k d.
+    assert_eq!(s.gains_uav().law, flockmesh_agent::law::Law::Flockmesh);
+    assert_eq!(s.gains_uav().c1_alpha, 0.5);
     assert_eq!(s.gains_uav().r, 3.5);
     assert_eq!(s.gains_uav().c1_delta, 0.25);
     // Square of side d: sides 0.5, diagonals √2·0.5, vertex k = k-th UAV.
@@ -464,7 +465,8 @@ d_ugv = 0.5
 fn resolved_view_uses_thesis_names() {
     let s = common::scenario(common::FOUR_UAVS);
     let json = serde_json::to_value(s.resolved()).expect("serialise");
-    assert_eq!(json["gains"]["uav"]["c1_alpha"], 0.2);
+    assert_eq!(json["gains"]["uav"]["law"], "flockmesh");
+    assert_eq!(json["gains"]["uav"]["c1_alpha"], 0.5);
     assert_eq!(json["gains"]["uav"]["r"], 3.5);
     assert_eq!(json["gains"]["uav"]["d_obs"], 0.4);
     assert_eq!(json["gains"]["uav"]["r_obs"], 7.0 * 0.4);
@@ -505,16 +507,18 @@ fn an_unknown_law_is_refused_with_the_choices() {
 fn the_law_resolves_with_its_own_defaults() {
     let (_dir, path) = common::write_temp(
         "law.toml",
-        &format!("{BASE_HEADER}{ONE_UAV}\n[gains.uav]\nlaw = \"flockmesh\"\n"),
+        &format!("{BASE_HEADER}{ONE_UAV}\n[gains.uav]\nlaw = \"thesis\"\n"),
     );
+    let s = Scenario::load(&path).unwrap();
+    let g = s.gains(AgentKind::Uav);
+    assert_eq!(g.law, flockmesh_agent::law::Law::Thesis);
+    // Table 6.1; c2α = 2√c1α.
+    assert_eq!((g.c1_alpha, g.c3_alpha, g.h_alpha), (0.2, 0.09, 0.2));
+    assert!((g.c2_alpha - 2.0 * 0.2f64.sqrt()).abs() < 1e-15);
+    // No law: the product law, with its own α defaults.
+    let (_dir, path) = common::write_temp("nolaw.toml", &format!("{BASE_HEADER}{ONE_UAV}"));
     let s = Scenario::load(&path).unwrap();
     let g = s.gains(AgentKind::Uav);
     assert_eq!(g.law, flockmesh_agent::law::Law::Flockmesh);
     assert_eq!((g.c1_alpha, g.c2_alpha, g.c3_alpha), (0.5, 3.0, 0.0));
-    let (_dir, path) = common::write_temp("nolaw.toml", &format!("{BASE_HEADER}{ONE_UAV}"));
-    let s = Scenario::load(&path).unwrap();
-    assert_eq!(
-        s.gains(AgentKind::Uav).law,
-        flockmesh_agent::law::Law::Thesis
-    );
 }

@@ -54,6 +54,15 @@ const FILES: &[&str] = &[
     "safety-groups-merge.toml",
     "safety-wide-start.toml",
     "flock-50-compact.toml",
+    "product-6.1.2-orientation.toml",
+    "product-6.1.3-formation-flocking.toml",
+    "product-6.1.4.2-obstacle-on-path.toml",
+    "product-6.1.5-uav-ugv.toml",
+    "product-6.2.2-orientation.toml",
+    "product-6.2.5.1-uav-ugv.toml",
+    "product-B.1.2-orientation.toml",
+    "product-B.2.2-orientation.toml",
+    "product-coord-3ugv-12uav.toml",
 ];
 
 /// A thesis outcome (one `[expect]` check of one scenario) that is not
@@ -216,6 +225,15 @@ scenario_tests! {
     coord_three_ugvs_shadow_three_groups => "coord-3ugv-12uav.toml",
     coord_faults_file_runs_pure => "coord-3ugv-12uav-faults.toml",
     scale_fifty_groups_and_ten_ugvs => "scale-200uav-10ugv.toml",
+    product_6_1_2_square_turns_to_its_reference => "product-6.1.2-orientation.toml",
+    product_6_1_4_2_flock_goes_round_the_obstacle => "product-6.1.4.2-obstacle-on-path.toml",
+    product_6_1_5_ugvs_hold_their_stations_with_table_6_2_gains => "product-6.1.5-uav-ugv.toml",
+    product_6_2_2_triangle_turns_to_its_reference => "product-6.2.2-orientation.toml",
+    product_6_2_5_1_one_ugv_follows_the_triangle => "product-6.2.5.1-uav-ugv.toml",
+    product_b_1_2_triangle_turns_to_its_reference => "product-B.1.2-orientation.toml",
+    product_b_2_2_pentagon_turns_to_its_reference => "product-B.2.2-orientation.toml",
+    product_coord_groups_stay_apart_for_ten_minutes => "product-coord-3ugv-12uav.toml",
+    product_6_1_3_square_flocks_to_the_goal => "product-6.1.3-formation-flocking.toml",
 }
 
 #[test]

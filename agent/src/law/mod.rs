@@ -14,12 +14,15 @@
 //! - [`terms`]: [`compute_terms`], which sums grad, cons, int, beta, gamma
 //!   and delta for one agent;
 //! - [`lattice`]: the product law's α part (`law = "flockmesh"`), in the
-//!   same term slots.
+//!   same term slots;
+//! - [`route`]: the product law's navigation target around a sphere on
+//!   the path.
 
 pub mod formation;
 pub mod lattice;
 pub mod obstacle;
 pub mod params;
+pub mod route;
 pub mod shared_id;
 pub mod sigma;
 pub mod terms;

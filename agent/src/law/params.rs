@@ -6,13 +6,14 @@
 //! keys refused), `resolve` fills the defaults, derives the dependent
 //! values and validates everything once.
 //!
-//! Defaults are the thesis's Table 6.1 (c1α 0.2, c3α 0.09, c1γ 0.25, k 7,
-//! hα 0.2, a = b = 5, ε 0.1, d 0.5 m) plus its ROS configuration (c1β 0.3,
-//! c2γ 0.2); c1δ defaults to 0 (orientation off), hβ to 0.9, ratio to 0.8.
-//! `law = "flockmesh"` changes the α defaults to the product law's (c1α
-//! 0.5 s⁻² in units of d, c2α 3 s⁻¹, c3α 0; [`super::lattice`]), whose
-//! terms mean something else: a file that sets `law` should set its α
-//! gains for that law.
+//! The law defaults to the product law (`"flockmesh"`, [`super::lattice`]:
+//! c1α 0.5 s⁻² in units of d, c2α 3 s⁻¹, c3α 0); `law = "thesis"` gives
+//! the thesis's α defaults (Table 6.1: c1α 0.2, c3α 0.09, hα 0.2,
+//! a = b = 5, ε 0.1). The α terms of the two laws mean different things,
+//! so a file that sets α gains should state its law (every shipped
+//! scenario does). The other defaults are shared: c1γ 0.25, k 7, d 0.5 m
+//! (Table 6.1) plus the thesis's ROS configuration (c1β 0.3, c2γ 0.2);
+//! c1δ defaults to 0 (orientation off), hβ to 0.9, ratio to 0.8.
 //!
 //! Derivations, each applied only when the value is not given:
 //! - `c2_alpha = 2√c1_alpha`, `c2_beta = 2√c1_beta` (Olfati-Saber's rule);
@@ -29,13 +30,14 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Law {
-    /// The thesis's law (DESIGN.md §3), reproduced exactly.
-    #[default]
+    /// The thesis's law (DESIGN.md §3), reproduced exactly; every thesis
+    /// scenario states it.
     Thesis,
-    /// The product law ([`super::lattice`]): a β-skeleton lattice with a
-    /// repulsion that does not vanish at contact, bounded attraction and
-    /// degree-normalised velocity consensus, in units of `d`; no integral
-    /// on a lattice.
+    /// The product law ([`super::lattice`], the default): a skeleton
+    /// lattice with a repulsion that does not vanish at contact, bounded
+    /// attraction and degree-normalised velocity consensus, in units of
+    /// `d`; no integral; navigation routed around spheres on the path.
+    #[default]
     Flockmesh,
 }
 
@@ -56,7 +58,7 @@ pub enum NavigationForm {
 #[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GainsConfig {
-    /// The law: `"thesis"` (the default) or `"flockmesh"`.
+    /// The law: `"flockmesh"` (the default) or `"thesis"`.
     pub law: Option<Law>,
     /// Formation (gradient) gain c1α.
     pub c1_alpha: Option<f64>,
@@ -315,8 +317,29 @@ impl GainsConfig {
     }
 }
 
+impl GainsConfig {
+    /// Nothing set but `law = "thesis"`: the thesis's defaults (Table 6.1
+    /// with its ROS configuration), as the worked examples use them.
+    pub fn thesis() -> Self {
+        GainsConfig {
+            law: Some(Law::Thesis),
+            ..GainsConfig::default()
+        }
+    }
+}
+
+impl Gains {
+    /// The resolved thesis defaults ([`GainsConfig::thesis`]).
+    pub fn thesis() -> Self {
+        match GainsConfig::thesis().resolve() {
+            Ok(g) => g,
+            Err(e) => panic!("built-in thesis gains are invalid: {e}"),
+        }
+    }
+}
+
 impl Default for Gains {
-    /// The resolved defaults (Table 6.1 + ROS config).
+    /// The resolved defaults (the product law's; see the module docs).
     fn default() -> Self {
         // The defaults are constants that satisfy every check, so this
         // cannot fail; a unit test pins it.
@@ -401,7 +424,7 @@ mod tests {
 
     #[test]
     fn built_in_defaults_resolve() {
-        let g = Gains::default();
+        let g = Gains::thesis();
         assert_eq!(g.c1_alpha, 0.2);
         assert_eq!(g.r, 7.0 * 0.5);
         assert_eq!(g.c2_gamma, 0.2);
@@ -411,7 +434,7 @@ mod tests {
     fn nan_given_value_is_named() {
         let cfg = GainsConfig {
             epsilon: Some(f64::NAN),
-            ..GainsConfig::default()
+            ..GainsConfig::thesis()
         };
         assert_eq!(
             cfg.resolve().unwrap_err().to_string(),

@@ -29,7 +29,8 @@
 //!   the agent is within 1e-12 m of `q_c`.
 //! - **Single integrator (UGV).** `u = grad + int + c1β Σ φ_β n̂ − c1γ
 //!   (q_i − q_r)` (σ1 of it in the "sigma" form) `+ δ`; `cons` is zero and
-//!   `beta`/`gamma` hold only their position parts.
+//!   `beta`/`gamma` hold only their position parts. Under the product law
+//!   `cons` is the neighbours' velocity fed forward (see [`super::lattice`]).
 
 use super::sigma::{bump, phi_alpha, phi_beta, sigma1_vec, sigma_norm_of_squared, wrap_angle};
 use super::{
@@ -131,6 +132,10 @@ pub struct LawReport {
     pub obstacles: Vec<ObstacleReport>,
     /// The orientation term's inputs, when a reference is given.
     pub orientation: Option<OrientationReport>,
+    /// The product law: the sphere navigation was routed around and the
+    /// waypoint it steered to instead of the goal.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub route: Option<super::route::Route>,
 }
 
 impl NeighbourReport {
@@ -222,6 +227,9 @@ pub(crate) struct AlphaSums {
     pub gradient: Vec3,
     /// The consensus before `c2α`: `Σ a_ij (p_j − p_i)` or `Σ w_ij (p_j − p_i)`.
     pub consensus: Vec3,
+    /// The product law, single integrator: the weighted mean of the used
+    /// neighbours' velocities `Σ w_ij p_j / Σ w_ij` (zero otherwise).
+    pub feedforward: Vec3,
     /// This agent's position plus the used neighbours' (for the centroid).
     pub q_sum: Vec3,
     /// Position of the orientation agent, if it is this agent or was used.
@@ -307,6 +315,7 @@ fn thesis_alpha(
     Ok(AlphaSums {
         gradient: e_i,
         consensus: cons_sum,
+        feedforward: Vec3::zeros(),
         q_sum,
         q_oa,
         used,
@@ -335,6 +344,7 @@ pub(crate) fn evaluate(
     let AlphaSums {
         gradient: e_i,
         consensus: cons_sum,
+        feedforward,
         q_sum,
         q_oa,
         used,
@@ -349,6 +359,7 @@ pub(crate) fn evaluate(
         Law::Flockmesh => super::lattice::alpha(
             gains,
             formation,
+            dynamics,
             input,
             orientation_agent,
             report.as_deref_mut().map(|r| &mut r.neighbours),
@@ -422,10 +433,12 @@ pub(crate) fn evaluate(
     let double = dynamics == Dynamics::DoubleIntegrator;
 
     let grad = c1_alpha * e_i;
-    let cons = if double {
-        gains.c2_alpha * cons_sum
-    } else {
-        Vec3::zeros()
+    // A UGV under the product law: its neighbours' (its cluster's) velocity
+    // fed forward, so it follows a moving cluster without lagging.
+    let cons = match (double, gains.law) {
+        (true, _) => gains.c2_alpha * cons_sum,
+        (false, Law::Thesis) => Vec3::zeros(),
+        (false, Law::Flockmesh) => feedforward,
     };
     let int = gains.c3_alpha * integral_after;
     let beta = if double {
@@ -444,7 +457,16 @@ pub(crate) fn evaluate(
             // moves the flock instead of squeezing it.
             let dq = match gains.law {
                 Law::Thesis => q - goal.q_r,
-                Law::Flockmesh => q_sum / (used.len() as f64 + 1.0) - goal.q_r,
+                Law::Flockmesh => {
+                    let centre = q_sum / (used.len() as f64 + 1.0);
+                    // Around a sphere on the path (super::route).
+                    let route = super::route::for_flock(gains, input, &centre, &goal.q_r);
+                    if let Some(rep) = report.as_deref_mut() {
+                        rep.route = route;
+                    }
+                    let target = route.map_or(goal.q_r, |r| r.waypoint);
+                    centre - target
+                }
             };
             let position = match gains.navigation {
                 NavigationForm::Linear => -gains.c1_gamma * dq,
@@ -623,7 +645,7 @@ mod tests {
 
     #[test]
     fn two_agents_at_d_have_zero_gradient() {
-        let g = Gains::default();
+        let g = Gains::thesis();
         let ns = [nb("b", Vec3::new(0.5, 0.0, 0.0), Vec3::zeros())];
         let mut st = LawState::default();
         let out = compute_terms(
@@ -647,7 +669,7 @@ mod tests {
         // n_ij = (1,0,0)/√1.1 = (0.9534626, 0, 0),
         // e_i = 1.7096438 · 0.9534626 = 1.6300814 x̂, grad = 0.2 e_i = 0.3260163 x̂,
         // I = 0.1 e_i = 0.1630081 x̂, int = 0.09 I = 0.0146707 x̂.
-        let g = Gains::default();
+        let g = Gains::thesis();
         let ns = [nb("b", Vec3::new(1.0, 0.0, 0.0), Vec3::zeros())];
         let mut st = LawState::default();
         let out = compute_terms(
@@ -670,7 +692,7 @@ mod tests {
 
     #[test]
     fn error_leaves_state_untouched() {
-        let g = Gains::default();
+        let g = Gains::thesis();
         let ns = [nb("b1", Vec3::new(f64::NAN, 0.0, 0.0), Vec3::zeros())];
         let mut st = LawState {
             integral: Vec3::new(1.0, 2.0, 3.0),

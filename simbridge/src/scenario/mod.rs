@@ -19,6 +19,7 @@
 //! `resolved.json`.
 
 mod error;
+pub mod law;
 pub mod raw;
 mod resolved;
 mod validate;
