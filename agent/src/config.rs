@@ -44,10 +44,10 @@ use std::time::Duration;
 use flockmesh_schemas::{AgentId, FleetName, IdError};
 use serde::{Deserialize, Serialize};
 
-use crate::coupling::UgvCoupling;
+use crate::coupling::{self, UgvCoupling};
 use crate::kinematics::OmniWheelGeometry;
 use crate::law::{Formation, Gains, GainsConfig, LawError, ParamError, Vec3};
-use crate::step::{Geofence, Limits, RobotKind};
+use crate::step::{Controller, Geofence, Limits, RobotKind};
 
 /// Which robot link the agent drives. Both speak `robot/<id>/state` and
 /// `robot/<id>/cmd`; see [`crate::mesh::driver`].
@@ -687,5 +687,31 @@ impl AgentConfig {
             coordinator,
             safety,
         })
+    }
+}
+
+impl AgentConfig {
+    /// The wire form of the kind.
+    pub fn kind_wire(&self) -> flockmesh_schemas::RobotKind {
+        match self.kind {
+            RobotKind::Uav => flockmesh_schemas::RobotKind::Uav,
+            RobotKind::Ugv => flockmesh_schemas::RobotKind::Ugv,
+        }
+    }
+
+    /// The controller this configuration describes (a UGV uses its pair
+    /// formation with the virtual cluster agent).
+    pub fn controller(&self) -> anyhow::Result<Controller> {
+        let formation = match (&self.kind, &self.ugv) {
+            (RobotKind::Ugv, Some(c)) => coupling::ugv_formation(self.id.as_str(), c)?,
+            _ => self.formation.clone(),
+        };
+        Ok(Controller::new(
+            self.kind,
+            self.gains.clone(),
+            formation,
+            self.limits.clone(),
+        )
+        .with_safety(self.safety.clone()))
     }
 }

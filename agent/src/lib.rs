@@ -2,9 +2,11 @@
 //!
 //! - [`law`]: the flocking control law, pure (no IO, no clock, no
 //!   randomness).
-//! - [`step`]: the control step every runner calls: law, limits, frames.
-//! - [`runtime`]: the agent's runtime decisions (neighbour table, failsafe
-//!   modes, robot command), pure cores the Zenoh shell feeds.
+//! - [`step`]: the control step every runner calls: law, limits, frames;
+//!   [`robot`] the kind and limits it takes, [`safety`] its filter.
+//! - [`runtime`]: the agent as a pure node (neighbour table, failsafe
+//!   modes, lockstep protocol, robot command); [`mesh`] the Zenoh shell
+//!   that feeds it.
 //! - [`kinematics`]: the omni-wheel UGV base, for wheel-speed commands.
 //! - [`explain`]: the snapshot format and report behind
 //!   `flockmesh-agent explain`.
@@ -15,6 +17,7 @@ pub mod explain;
 pub mod kinematics;
 pub mod law;
 pub mod mesh;
+pub mod robot;
 pub mod runtime;
 pub mod safety;
 pub mod step;

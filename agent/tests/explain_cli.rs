@@ -362,11 +362,15 @@ fn the_product_law_is_explained_in_the_same_slots() {
     for needle in ["law flockmesh", "pair_f", "w_ij", "skeleton edge"] {
         assert!(table.contains(needle), "no {needle:?} in\n{table}");
     }
-    // The goal lies behind the sphere here only once it is moved onto the
-    // path: then navigation is routed round it, and both outputs say so.
+    // The sphere blocks the way only once it is moved onto the path (and
+    // the goal out of its ball inflated by d_obs and the flock's spread,
+    // 0.25 + 0.4 + 0.45 m): then navigation is routed round it, and both
+    // outputs say so.
     assert!(j.get("route").is_none(), "{}", j["route"]);
     assert!(!table.contains("navigation routed"));
-    let on_path = text.replace("centre = [-0.5, -0.2, 1.0]", "centre = [-0.7, 0.1, 1.0]");
+    let on_path = text
+        .replace("centre = [-0.5, -0.2, 1.0]", "centre = [-0.7, 0.1, 1.0]")
+        .replace("q_r = [-1.55, 0.0, 1.0]", "q_r = [-2.5, 0.0, 1.0]");
     assert_ne!(on_path, text);
     let path = write_temp("flockmesh-routed.toml", &on_path);
     let j = json_of(&path);

@@ -11,6 +11,22 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
+/// Turns a Zenoh error into an `anyhow` error that says what was being
+/// done: `.map_err(zerr("publishing the pose"))`. (Zenoh's error type is a
+/// boxed trait object that `anyhow`'s `?` conversion does not take.)
+pub fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> anyhow::Error + '_ {
+    move |e| anyhow::anyhow!("{what}: {e}")
+}
+
+/// The wall clock in ns since the Unix epoch (0 before it, saturating
+/// far after it): the stamps of realtime messages.
+pub fn unix_nanos() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+        .unwrap_or(0)
+}
+
 /// How a session joins the mesh.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SessionMode {

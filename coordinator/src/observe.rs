@@ -4,7 +4,7 @@
 //! a channel; one loop owns the state.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use flockmesh_coordinator::clustering::Vec3;
@@ -17,16 +17,7 @@ use flockmesh_schemas::{
 use tokio::sync::mpsc;
 use zenoh::sample::SampleKind;
 
-fn unix_nanos() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-        .unwrap_or(0)
-}
-
-fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
-    move |e| anyhow::anyhow!("{what}: {e}")
-}
+use flockmesh_coordinator::net::{unix_nanos, zerr};
 
 /// What the subscriptions deliver.
 enum Seen {
@@ -254,7 +245,6 @@ pub async fn candidate(
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     let ctrl_c = tokio::signal::ctrl_c();
     tokio::pin!(ctrl_c);
-    let mut due = false;
     eprintln!("candidate {id}: standing for election (Ctrl-C to stop)");
     loop {
         let outs = tokio::select! {
@@ -273,15 +263,10 @@ pub async fn candidate(
         };
         for out in outs {
             match out {
-                CoordOut::Elected { term } => {
-                    eprintln!("candidate {id}: elected, term {term}");
-                    due = true;
-                }
+                CoordOut::Elected { term } => eprintln!("candidate {id}: elected, term {term}"),
                 CoordOut::SteppedDown { term, why } => {
                     eprintln!("candidate {id}: stepped down from term {term}: {why:?}");
-                    due = false;
                 }
-                CoordOut::PublishDue { .. } => due = true,
                 CoordOut::Stale {
                     refutation: Some(a),
                     ..
@@ -291,11 +276,11 @@ pub async fn candidate(
                         .await
                         .map_err(zerr("refuting"))?;
                 }
-                CoordOut::Stale { .. } | CoordOut::Applied(_) => {}
+                CoordOut::Stale { .. } | CoordOut::Applied(_) | CoordOut::PublishDue { .. } => {}
             }
         }
-        if due && coord.is_leader() {
-            due = false;
+        // The service's schedule: just elected, or its period came round.
+        if coord.publish_due() {
             // Poses older than 2 s belong to robots that are gone.
             poses.retain(|_, (at, _)| at.elapsed() < Duration::from_secs(2));
             let mut ugvs: Vec<(String, Vec3)> = Vec::new();
@@ -307,11 +292,8 @@ pub async fn candidate(
                     RobotKind::Uav => uavs.push((pid.clone(), q)),
                 }
             }
-            let term = coord.highest().map_or(0, |h| h.term);
             let now_s = epoch.elapsed().as_secs_f64();
-            if let Some(a) =
-                coord.compute(term, now_s, Stamp::UnixNanos(unix_nanos()), &ugvs, &uavs)
-            {
+            if let Some(a) = coord.publish(now_s, Stamp::UnixNanos(unix_nanos()), &ugvs, &uavs) {
                 match encode(&a) {
                     Ok(bytes) => session
                         .put(&assignment_key, bytes)

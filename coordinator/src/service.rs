@@ -81,6 +81,12 @@ pub struct Coord {
     last_refute: Option<Duration>,
     refute_every: Duration,
     now: Duration,
+    /// The clustering period (s).
+    period_s: f64,
+    /// Elected since the last publish.
+    elected: bool,
+    /// The election's period came round since the last publish.
+    period_due: bool,
 }
 
 fn epoch_of(a: &Assignment) -> Epoch {
@@ -110,7 +116,57 @@ impl Coord {
             last_refute: None,
             refute_every: period,
             now: Duration::ZERO,
+            period_s: config.period_s,
+            elected: false,
+            period_due: false,
         }
+    }
+
+    /// Realtime: whether this node, leading, should cluster and publish
+    /// now (just elected, or the election's period came round). The
+    /// schedule is the service's, so the UGV agent and the ground-station
+    /// candidate publish alike.
+    pub fn publish_due(&self) -> bool {
+        self.is_leader() && (self.elected || self.period_due)
+    }
+
+    /// Elected and not yet published: lockstep publishes for the tick at
+    /// once (after a refutation, too) since the followers wait for it.
+    pub fn just_elected(&self) -> bool {
+        self.elected
+    }
+
+    /// The clustering period in ticks of `dt_s` (at least 1).
+    pub fn period_ticks(&self, dt_s: f64) -> u64 {
+        ((self.period_s / dt_s).round() as u64).max(1)
+    }
+
+    /// Lockstep, once a tick: whether this node, leading, publishes for
+    /// `tick` (every clustering tick, and at once when just elected). The
+    /// simulation clock, not the election's wall-clock period, paces a
+    /// lockstep run, so the period flag is dropped.
+    pub fn due_at_tick(&mut self, tick: u64, dt_s: f64) -> bool {
+        self.period_due = false;
+        self.is_leader() && (tick % self.period_ticks(dt_s) == 0 || self.elected)
+    }
+
+    /// Lockstep: a follower on a clustering tick that has not yet received
+    /// the expected leader's assignment stamped with `tick` (its step
+    /// waits for it, so it follows the same clusters as the pure runner).
+    pub fn awaiting_assignment(&self, tick: u64, dt_s: f64) -> bool {
+        if self.is_leader() || tick % self.period_ticks(dt_s) != 0 {
+            return false;
+        }
+        let Some(leader) = self.expected_leader() else {
+            return false;
+        };
+        if leader == self.me.as_str() {
+            return false;
+        }
+        !self
+            .applied
+            .as_ref()
+            .is_some_and(|a| a.leader.as_str() == leader && a.header.stamp == Stamp::Tick(tick))
     }
 
     /// Whether this node leads.
@@ -167,10 +223,18 @@ impl Coord {
                             .collect();
                         self.clusterer.adopt(&clusters);
                     }
+                    self.elected = true;
                     out.push(CoordOut::Elected { term });
                 }
-                Action::StepDown { term, why } => out.push(CoordOut::SteppedDown { term, why }),
-                Action::Publish { term } => out.push(CoordOut::PublishDue { term }),
+                Action::StepDown { term, why } => {
+                    self.elected = false;
+                    self.period_due = false;
+                    out.push(CoordOut::SteppedDown { term, why });
+                }
+                Action::Publish { term } => {
+                    self.period_due = true;
+                    out.push(CoordOut::PublishDue { term });
+                }
                 Action::Apply(epoch) => {
                     if let Some(a) = incoming.take() {
                         let newer = self
@@ -245,6 +309,21 @@ impl Coord {
     pub fn assignment(&mut self, a: Assignment) -> Vec<CoordOut> {
         let epoch = epoch_of(&a);
         self.run(Event::AssignmentSeen(epoch), Some(a))
+    }
+
+    /// As leader: cluster with the highest term ([`Coord::compute`]);
+    /// the schedule's flags clear. `None` when not leading.
+    pub fn publish(
+        &mut self,
+        now_s: f64,
+        stamp: Stamp,
+        ugvs: &[(String, ClusterVec3)],
+        uavs: &[(String, ClusterVec3)],
+    ) -> Option<Assignment> {
+        self.elected = false;
+        self.period_due = false;
+        let term = self.highest()?.term;
+        self.compute(term, now_s, stamp, ugvs, uavs)
     }
 
     /// As leader with `term`: cluster the UAVs among the UGVs (ids and
@@ -349,6 +428,54 @@ mod tests {
         assert_eq!(c.applied_ref().unwrap().term, 1);
         // Not leading term 2: nothing computed.
         assert!(c.compute(2, 0.0, Stamp::Tick(0), &[], &[]).is_none());
+    }
+
+    #[test]
+    fn the_service_owns_the_publish_schedule() {
+        // Realtime: elected -> due; published -> not due; the election's
+        // period -> due again.
+        let mut c = Coord::new(id("ugv1"), &config(), false);
+        assert!(!c.publish_due(), "a follower publishes nothing");
+        c.tick(Duration::ZERO);
+        assert!(c.publish_due() && c.just_elected());
+        let a = c.publish(
+            0.0,
+            Stamp::UnixNanos(1),
+            &[pos("ugv1", 0.0)],
+            &[pos("uav1", 1.0)],
+        );
+        assert_eq!(a.map(|a| a.term), Some(1));
+        assert!(!c.publish_due() && !c.just_elected());
+        c.tick(Duration::from_millis(500));
+        assert!(!c.publish_due(), "half a period");
+        let out = c.tick(Duration::from_millis(1000));
+        assert_eq!(out, vec![CoordOut::PublishDue { term: 1 }]);
+        assert!(c.publish_due());
+
+        // Lockstep: every clustering tick (1 s of 20 ms ticks = 50), and
+        // at once when just elected.
+        let mut c = Coord::new(id("ugv1"), &config(), true);
+        c.tick(Duration::from_millis(20));
+        assert_eq!(c.period_ticks(0.02), 50);
+        assert!(c.due_at_tick(1, 0.02), "just elected");
+        c.publish(0.02, Stamp::Tick(1), &[pos("ugv1", 0.0)], &[]);
+        assert!(!c.due_at_tick(2, 0.02));
+        assert!(c.due_at_tick(50, 0.02));
+    }
+
+    #[test]
+    fn a_lockstep_follower_waits_for_the_leaders_assignment_of_a_clustering_tick() {
+        let mut c = Coord::new(id("ugv2"), &config(), true);
+        c.set_candidates(&["ugv1".to_owned()].into_iter().collect());
+        c.tick(Duration::ZERO);
+        assert_eq!(c.expected_leader().as_deref(), Some("ugv1"));
+        assert!(!c.awaiting_assignment(49, 0.02), "not a clustering tick");
+        assert!(c.awaiting_assignment(50, 0.02));
+        let mut a = assignment(1, "ugv1", "ugv2", &[]);
+        a.header.stamp = Stamp::Tick(50);
+        c.assignment(a);
+        assert!(!c.awaiting_assignment(50, 0.02));
+        assert!(c.awaiting_assignment(100, 0.02), "the next one waits again");
     }
 
     #[test]

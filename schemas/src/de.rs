@@ -27,8 +27,8 @@ use serde::de::{
     self, DeserializeSeed, EnumAccess, IntoDeserializer, SeqAccess, VariantAccess, Visitor,
 };
 
+use crate::error::{DecodeError, DecodeErrorKind};
 use crate::validate::{render, Segment, Violation};
-use crate::wire::{DecodeError, DecodeErrorKind};
 
 /// An error while reading, before its path is known.
 #[derive(Debug)]

@@ -47,6 +47,7 @@
 
 mod bounded;
 mod de;
+mod error;
 mod id;
 mod messages;
 mod validate;
@@ -55,6 +56,7 @@ mod wire;
 pub mod keys;
 pub mod reject;
 
+pub use error::{DecodeError, DecodeErrorKind, EncodeError};
 pub use id::{AgentId, FleetName, IdError, ObstacleId};
 pub use keys::{parse_key, Cell, KeyError, Keys, ParsedKey, Topic};
 pub use messages::{
@@ -63,7 +65,7 @@ pub use messages::{
     Stamp, Telemetry, Waypoint,
 };
 pub use validate::{ValidationError, Violation};
-pub use wire::{decode, encode, DecodeError, DecodeErrorKind, EncodeError};
+pub use wire::{decode, encode};
 
 /// The protocol's bounds. Decoding refuses anything beyond them, and so
 /// does encoding, so a sender learns about an over-long message before its

@@ -209,9 +209,7 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     })
 }
 
-fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
-    move |e| anyhow!("{what}: {e}")
-}
+use flockmesh_coordinator::net::zerr;
 
 /// A session of `mode` with explicit endpoints and no scouting, through
 /// the same builder every Flockmesh binary uses.

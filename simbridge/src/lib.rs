@@ -16,6 +16,7 @@ pub mod metrics;
 pub mod model;
 pub mod network_effects;
 pub mod output;
+pub mod record;
 pub mod report;
 pub mod runner;
 pub mod scenario;

@@ -44,7 +44,7 @@
 use serde::Serialize;
 
 use crate::grid::SpatialGrid;
-use crate::runner::{Run, TickRecord};
+use crate::record::{Run, TickRecord};
 use crate::scenario::{AgentKind, ExpectSpec, Scenario, Vec3};
 
 /// Band of the centroid-to-goal position settling time (m).

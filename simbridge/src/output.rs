@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::metrics::Metrics;
-use crate::runner::{AgentInfo, Event, EventKind, Run, TickRecord};
+use crate::record::{AgentInfo, Event, EventKind, Run, TickRecord};
 use crate::scenario::{ObstacleGeometry, Scenario, Vec3};
 
 /// Header of `trajectory.csv`, exactly as in the contract.

@@ -17,7 +17,10 @@ use tracing::debug;
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
 
-use super::{Input, Sink, Source};
+use flockmesh_coordinator::net::zerr;
+
+use super::{Arrival, Sink};
+use crate::runtime::node::{Input, Source};
 
 /// Cells to subscribe to and to drop when the own cell goes from `old` to
 /// `new` (both sorted).
@@ -46,10 +49,6 @@ pub(super) struct Shards {
     subs: BTreeMap<Cell, Subscriber<()>>,
     /// Cell changes so far.
     pub(super) moves: u64,
-}
-
-fn zerr(what: &'static str) -> impl FnOnce(zenoh::Error) -> anyhow::Error {
-    move |e| anyhow::anyhow!("{what}: {e}")
 }
 
 impl Shards {
@@ -117,11 +116,11 @@ impl Shards {
                 .session
                 .declare_subscriber(key.clone())
                 .callback(move |sample: zenoh::sample::Sample| {
-                    tx.send(Input::Sample {
+                    tx.send(Arrival::Input(Input::Sample {
                         source: Source::Pose,
                         key: sample.key_expr().as_str().to_owned(),
                         bytes: sample.payload().to_bytes().into_owned(),
-                    });
+                    }));
                 })
                 .await
                 .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;

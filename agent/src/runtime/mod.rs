@@ -13,6 +13,14 @@
 //!   ticks.
 //! - [`command`]: the robot command a failsafe mode and a control step
 //!   produce.
+//! - [`node`]: the whole agent as one pure node (inputs in with the time,
+//!   outputs out as a list, [`node::Node::poll_timeout`] for the next
+//!   wake-up) built of the cores above; the Zenoh shell (`crate::mesh`)
+//!   only declares, selects, executes outputs and tears down.
+//! - [`lockstep`]: the lockstep protocol's state machine, and [`buffer`]
+//!   the poses it keeps by tick.
+//! - [`link`]: the receive delay and loss stages of the network studies.
+//! - [`near`]: the `near=x,y,z,r` query parameter.
 //!
 //! Nothing here reads a clock, sleeps, spawns or does IO. Time is handed in
 //! as a [`Duration`] "now" since an arbitrary epoch chosen by the caller
@@ -23,9 +31,14 @@
 
 use std::time::Duration;
 
+pub mod buffer;
 pub mod command;
 pub mod failsafe;
+pub mod link;
+pub mod lockstep;
+pub mod near;
 pub mod neighbours;
+pub mod node;
 
 /// A runtime configuration value that cannot be used.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]

@@ -67,7 +67,7 @@ pub mod qp;
 use serde::{Deserialize, Serialize};
 
 use crate::law::{LawError, Obstacle, Vec3};
-use crate::step::{Geofence, RobotKind};
+use crate::robot::{Geofence, RobotKind};
 use qp::HalfSpace;
 
 /// The Crazyflie's braking lag `a₁/a₀` of its identified x loop (s).

@@ -197,9 +197,7 @@ fn arr(v: &Vec3) -> [f64; 3] {
     [v[0], v[1], v[2]]
 }
 
-fn zerr(what: &str) -> impl FnOnce(zenoh::Error) -> anyhow::Error + '_ {
-    move |e| anyhow!("{what}: {e}")
-}
+use flockmesh_coordinator::net::zerr;
 
 /// Runs `scenario` on the mesh and writes its run folder.
 pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {

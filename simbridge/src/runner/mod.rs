@@ -10,7 +10,6 @@
 //!   report the real-time factor and to decide whether to show a progress
 //!   bar; neither reaches a file, so run folders stay byte-reproducible.
 
-mod record;
 mod sim;
 
 use std::io::IsTerminal;
@@ -19,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use flockmesh_agent::law::LawError;
 
-pub use record::{
+pub use crate::record::{
     AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
     Run, TickRecord,
 };

@@ -32,14 +32,14 @@ use flockmesh_coordinator::clustering::{
     ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
 };
 
-use super::record::{
-    AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
-    TickRecord,
-};
 use super::RunError;
 use crate::grid::SpatialGrid;
 use crate::model::{
     Discretisation, MeasurementNoise, NoiseSource, OmniWheelGeometry, UavModel, UavParams, UgvModel,
+};
+use crate::record::{
+    AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
+    TickRecord,
 };
 use crate::scenario::{
     AgentKind, ClusterRuleSpec, GoalPoint, LimitsSpec, ObstacleGeometry, Scenario, UavModelKind,

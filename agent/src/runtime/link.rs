@@ -22,7 +22,7 @@
 //! no clock, no IO.
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rand::{Rng as _, SeedableRng as _};
 use rand_chacha::ChaCha8Rng;
@@ -44,7 +44,7 @@ pub struct DelayLine<T> {
     delay: Duration,
     jitter: Duration,
     rng: ChaCha8Rng,
-    queue: VecDeque<(Instant, T)>,
+    queue: VecDeque<(Duration, T)>,
 }
 
 impl<T> DelayLine<T> {
@@ -65,7 +65,7 @@ impl<T> DelayLine<T> {
 
     /// Queues `item` that arrived at `now`; it is due at `now + delay +
     /// jitter`, but never before the item queued ahead of it.
-    pub fn push(&mut self, now: Instant, item: T) {
+    pub fn push(&mut self, now: Duration, item: T) {
         let jitter = if self.jitter.is_zero() {
             Duration::ZERO
         } else {
@@ -79,12 +79,12 @@ impl<T> DelayLine<T> {
     }
 
     /// When the next item is due.
-    pub fn next_due(&self) -> Option<Instant> {
+    pub fn next_due(&self) -> Option<Duration> {
         self.queue.front().map(|&(due, _)| due)
     }
 
     /// The next item if it is due at `now`.
-    pub fn pop_due(&mut self, now: Instant) -> Option<T> {
+    pub fn pop_due(&mut self, now: Duration) -> Option<T> {
         if self.next_due()? <= now {
             self.queue.pop_front().map(|(_, item)| item)
         } else {
@@ -149,7 +149,7 @@ mod tests {
 
     #[test]
     fn items_come_out_after_the_delay_in_order() {
-        let t0 = Instant::now();
+        let t0 = Duration::from_secs(1);
         let ms = Duration::from_millis;
         let mut line = DelayLine::new(ms(100), Duration::ZERO, 0, "uav1");
         assert!(line.active());
@@ -165,7 +165,7 @@ mod tests {
 
     #[test]
     fn jitter_stays_in_its_bounds_and_never_reorders() {
-        let t0 = Instant::now();
+        let t0 = Duration::from_secs(1);
         let ms = Duration::from_millis;
         let mut line = DelayLine::new(ms(50), ms(40), 3, "uav1");
         let mut dues = Vec::new();
