@@ -691,14 +691,6 @@ impl AgentConfig {
 }
 
 impl AgentConfig {
-    /// The wire form of the kind.
-    pub fn kind_wire(&self) -> flockmesh_schemas::RobotKind {
-        match self.kind {
-            RobotKind::Uav => flockmesh_schemas::RobotKind::Uav,
-            RobotKind::Ugv => flockmesh_schemas::RobotKind::Ugv,
-        }
-    }
-
     /// The controller this configuration describes (a UGV uses its pair
     /// formation with the virtual cluster agent).
     pub fn controller(&self) -> anyhow::Result<Controller> {

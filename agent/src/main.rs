@@ -9,6 +9,7 @@ use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use flockmesh_agent::config::{AgentConfig, Overrides};
 use flockmesh_agent::mesh::{self, near};
+use flockmesh_coordinator::cli::{init_logging, shutdown_signal};
 use flockmesh_coordinator::net::ZenohArgs;
 use flockmesh_schemas::{FleetName, Keys};
 use std::path::PathBuf;
@@ -138,29 +139,6 @@ struct NearArgs {
     zenoh: ZenohArgs,
 }
 
-/// Completes on SIGINT or SIGTERM.
-async fn shutdown_signal() {
-    let ctrl_c = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = ctrl_c => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = ctrl_c.await;
-            }
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = ctrl_c.await;
-    }
-}
-
 /// The runtime the agent's loop runs on: one worker is plenty (the loop is
 /// one task; Zenoh has its own pools), and every extra worker is one more
 /// thread to wake on a Pi.
@@ -263,13 +241,7 @@ fn main() -> ExitCode {
     if std::env::var_os("ZENOH_RUNTIME").is_none() {
         std::env::set_var("ZENOH_RUNTIME", AGENT_ZENOH_RUNTIME);
     }
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    init_logging("info,zenoh=warn");
     let result = match &cli.command {
         Command::Explain(args) => run_explain(args),
         Command::Run(args) => run_agent(args),

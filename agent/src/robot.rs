@@ -8,23 +8,16 @@
 use crate::law::{Dynamics, LawError, Vec3};
 use serde::{Deserialize, Serialize};
 
-/// The kind of robot (the same two kinds as `flockmesh_schemas`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RobotKind {
-    /// Quadcopter: double integrator, acceleration command.
-    Uav,
-    /// Ground robot: single integrator, velocity command.
-    Ugv,
-}
+/// The kind of robot: the wire's own type, one definition for every
+/// crate (config files spell it `uav` / `ugv`).
+pub use flockmesh_schemas::RobotKind;
 
-impl RobotKind {
-    /// The dynamics the law assumes for this kind.
-    pub fn dynamics(self) -> Dynamics {
-        match self {
-            RobotKind::Uav => Dynamics::DoubleIntegrator,
-            RobotKind::Ugv => Dynamics::SingleIntegrator,
-        }
+/// The dynamics the law assumes for a kind: a UAV is a double integrator
+/// (acceleration command), a UGV a single integrator (velocity command).
+pub fn dynamics(kind: RobotKind) -> Dynamics {
+    match kind {
+        RobotKind::Uav => Dynamics::DoubleIntegrator,
+        RobotKind::Ugv => Dynamics::SingleIntegrator,
     }
 }
 

@@ -233,7 +233,7 @@ impl Controller {
         let (terms, integral, neighbours_used) = evaluate(
             &self.gains,
             &self.formation,
-            self.kind.dynamics(),
+            crate::robot::dynamics(self.kind),
             &core,
             self.state.law.integral,
             dt,

@@ -21,6 +21,7 @@
 //! [`mission`] holds the pure parts of the mission-station commands of the
 //! `flockmesh-coordinator` binary (goal, obstacles, estop).
 
+pub mod cli;
 pub mod clustering;
 pub mod election;
 pub mod mission;

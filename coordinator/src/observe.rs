@@ -180,7 +180,7 @@ pub async fn watch(zenoh: &ZenohArgs, keys: &Keys, every: Duration) -> Result<()
     let (mut rx, keep) = subscribe(&session, keys, false).await?;
     let mut seen = Observed::default();
     let mut tick = tokio::time::interval(every);
-    let ctrl_c = tokio::signal::ctrl_c();
+    let ctrl_c = flockmesh_coordinator::cli::shutdown_signal();
     tokio::pin!(ctrl_c);
     loop {
         tokio::select! {
@@ -243,9 +243,9 @@ pub async fn candidate(
     let mut poses: BTreeMap<String, (Instant, Pose)> = BTreeMap::new();
     let epoch = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_millis(50));
-    let ctrl_c = tokio::signal::ctrl_c();
+    let ctrl_c = flockmesh_coordinator::cli::shutdown_signal();
     tokio::pin!(ctrl_c);
-    eprintln!("candidate {id}: standing for election (Ctrl-C to stop)");
+    eprintln!("candidate {id}: standing for election (Ctrl-C or SIGTERM to stop)");
     loop {
         let outs = tokio::select! {
             _ = &mut ctrl_c => break,

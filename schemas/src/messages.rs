@@ -62,6 +62,16 @@ pub enum RobotKind {
     Ugv,
 }
 
+impl RobotKind {
+    /// `"uav"` or `"ugv"`, as text formats spell it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RobotKind::Uav => "uav",
+            RobotKind::Ugv => "ugv",
+        }
+    }
+}
+
 /// What a robot is told to do with a command. (Text formats spell it
 /// `track` / `hold` / `stop`.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]

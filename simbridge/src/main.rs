@@ -234,13 +234,7 @@ struct RunArgs {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    flockmesh_coordinator::cli::init_logging("warn");
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => run(&args),

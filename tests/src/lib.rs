@@ -146,11 +146,8 @@ pub fn ok(status: &ExitStatus) -> bool {
 // Mesh tests: processes, run folders, Zenoh sessions, scenarios.
 // ---------------------------------------------------------------------------
 
-/// A free TCP port on 127.0.0.1 (bound, then released for the caller).
-pub fn free_port() -> Result<u16> {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").context("binding a free port")?;
-    Ok(listener.local_addr()?.port())
-}
+/// A free TCP port on 127.0.0.1 (the launcher's own helper).
+pub use flockmesh_simbridge::mesh::free_port;
 
 /// Polls `probe` every 20 ms until it returns `Some`, at most `timeout`;
 /// the error names `what` was awaited.

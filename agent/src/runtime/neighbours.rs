@@ -131,10 +131,7 @@ impl From<&Pose> for PoseSample {
     /// The fields of a decoded wire pose (the decoder has validated them).
     fn from(pose: &Pose) -> Self {
         Self {
-            kind: match pose.kind {
-                flockmesh_schemas::RobotKind::Uav => RobotKind::Uav,
-                flockmesh_schemas::RobotKind::Ugv => RobotKind::Ugv,
-            },
+            kind: pose.kind,
             q: Vec3::from(pose.q),
             p: Vec3::from(pose.p),
             yaw_rad: pose.yaw_rad,

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 use flockmesh_agent::law::{Gains, GainsConfig};
 use serde::Serialize;
 
+use crate::scenario::arr;
 use crate::scenario::{template_points, AgentKind, AgentSpec, Scenario};
 
 /// How the agent is clocked (`timing`).
@@ -154,10 +155,6 @@ pub fn explicit_gains(g: &Gains) -> GainsConfig {
     }
 }
 
-fn v3(v: &crate::scenario::Vec3) -> [f64; 3] {
-    [v[0], v[1], v[2]]
-}
-
 /// The TOML text of `agent`'s config file.
 pub fn render(
     scenario: &Scenario,
@@ -171,7 +168,7 @@ pub fn render(
     let formation = match template_points(formation) {
         Some(points) => FormationFile {
             kind: "shape",
-            points: Some(points.iter().map(|(k, v)| (k.clone(), v3(v))).collect()),
+            points: Some(points.iter().map(|(k, v)| (k.clone(), arr(v))).collect()),
         },
         None => FormationFile {
             kind: "lattice",
@@ -218,8 +215,8 @@ pub fn render(
             max_speed: limits.max_speed,
             max_accel: limits.max_accel,
             geofence: limits.geofence.map(|(min, max)| GeofenceFile {
-                min: v3(&min),
-                max: v3(&max),
+                min: arr(&min),
+                max: arr(&max),
             }),
         },
         ugv: match (agent.kind, scenario.ugv()) {

@@ -38,8 +38,8 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, bail, Context, Result};
 use flockmesh_schemas::{
     encode, Estop, Goal as WireGoal, Header, Keys, Obstacle as WireObstacle,
-    Obstacles as WireObstacles, OrientationRef as WireOrientation, RobotCmd, RobotKind, RobotState,
-    Setpoint, Shape, SimClock, Stamp, Telemetry, Topic,
+    Obstacles as WireObstacles, OrientationRef as WireOrientation, RobotCmd, RobotState, Setpoint,
+    Shape, SimClock, Stamp, Telemetry, Topic,
 };
 use flockmesh_schemas::{parse_key, AgentId, FleetName, ObstacleId};
 use nix::sys::signal::Signal;
@@ -55,7 +55,8 @@ use self::children::{AgentCommand, Children};
 use crate::runner::{
     AgentOutput, EventKind, Recorder, RunOptions, RunSummary, Simulation, TickPlan,
 };
-use crate::scenario::{AgentKind, FaultAction, FaultKey, ObstacleGeometry, Scenario, Vec3};
+use crate::scenario::arr;
+use crate::scenario::{FaultAction, FaultKey, ObstacleGeometry, Scenario, Vec3};
 
 /// The sender id of everything the simbridge publishes.
 pub const SIMBRIDGE_ID: &str = "simbridge";
@@ -191,10 +192,6 @@ enum Inbound {
 
 fn id(s: &str) -> Result<AgentId> {
     AgentId::new(s).map_err(|e| anyhow!("{s:?}: {e}"))
-}
-
-fn arr(v: &Vec3) -> [f64; 3] {
-    [v[0], v[1], v[2]]
 }
 
 use flockmesh_coordinator::net::zerr;
@@ -1034,10 +1031,7 @@ impl<'a> Bridge<'a> {
             let (q, p) = plan.measured[i];
             let msg = RobotState {
                 header: self.header(stamp),
-                kind: match info.kind {
-                    AgentKind::Uav => RobotKind::Uav,
-                    AgentKind::Ugv => RobotKind::Ugv,
-                },
+                kind: info.kind,
                 q: arr(&q),
                 p: arr(&p),
                 yaw_rad: plan.yaw_rad[i],

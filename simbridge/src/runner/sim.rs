@@ -41,6 +41,7 @@ use crate::record::{
     AgentInfo, AgentRecord, ClusterRecord, ClusterUpdateRecord, Event, EventAssignment, EventKind,
     TickRecord,
 };
+use crate::scenario::arr;
 use crate::scenario::{
     AgentKind, ClusterRuleSpec, GoalPoint, LimitsSpec, ObstacleGeometry, Scenario, UavModelKind,
     UgvModelKind, UgvSpec, Vec3,
@@ -75,10 +76,6 @@ const LOSS_SEED_SALT: u64 = 0x6c6f_7373_7920_6e65; // "lossy ne"
 /// Mixed into the scenario seed for the clusterer's RNG, so that its
 /// k-means++ draws are not the same stream as any agent's noise.
 const CLUSTER_SEED_SALT: u64 = 0x636c_7573_7465_7273; // "clusters"
-
-fn arr(v: &Vec3) -> [f64; 3] {
-    [v[0], v[1], v[2]]
-}
 
 // Most agents are UAVs, so boxing the large variant would add an
 // indirection to the common case to save memory on the rare one.

@@ -79,25 +79,13 @@ pub fn virtual_neighbour_id(ugv: &str) -> String {
     format!("{VIRTUAL_PREFIX}{ugv}")
 }
 
-/// A robot's kind.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum AgentKind {
-    /// Quadcopter; double integrator; part of the lattice.
-    Uav,
-    /// Ground robot; single integrator; follows a UAV cluster.
-    Ugv,
+/// A vector as the `[x, y, z]` of the files and the wire.
+pub fn arr(v: &Vec3) -> [f64; 3] {
+    (*v).into()
 }
 
-impl AgentKind {
-    /// `"uav"` or `"ugv"`, as in the files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            AgentKind::Uav => "uav",
-            AgentKind::Ugv => "ugv",
-        }
-    }
-}
+/// A robot's kind: the wire's own type (`uav` / `ugv` in the files).
+pub use flockmesh_schemas::RobotKind as AgentKind;
 
 /// `[scenario]`'s descriptive fields.
 #[derive(Clone, Debug, PartialEq)]

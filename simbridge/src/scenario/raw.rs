@@ -191,23 +191,13 @@ pub struct RawAgent {
     /// Agent id.
     pub id: String,
     /// `"uav"` or `"ugv"`.
-    pub kind: RawKind,
+    pub kind: flockmesh_schemas::RobotKind,
     /// Initial position (m).
     pub q: [f64; 3],
     /// Initial velocity (m/s).
     pub p: Option<[f64; 3]>,
     /// Initial yaw (degrees).
     pub yaw_deg: Option<f64>,
-}
-
-/// `agents[].kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum RawKind {
-    /// Quadcopter, double integrator.
-    Uav,
-    /// Ground robot, single integrator.
-    Ugv,
 }
 
 /// `[goal]`.

@@ -12,14 +12,11 @@ use std::collections::BTreeMap;
 use flockmesh_agent::law::Gains;
 use serde::Serialize;
 
+use super::arr;
 use super::{
     template_points, AgentKind, ClusterRuleSpec, ExpectSpec, LimitsSpec, ObstacleGeometry,
-    Scenario, ShapeName, UavModelKind, UgvModelKind, Vec3,
+    Scenario, ShapeName, UavModelKind, UgvModelKind,
 };
-
-fn arr(v: &Vec3) -> [f64; 3] {
-    [v[0], v[1], v[2]]
-}
 
 /// The whole resolved scenario.
 #[derive(Debug, Clone, Serialize)]

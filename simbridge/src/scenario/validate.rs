@@ -11,8 +11,8 @@ use flockmesh_coordinator::clustering::StableParams;
 
 use super::raw::{
     RawAgent, RawClusterRule, RawExpect, RawFault, RawFaultKey, RawFaultKind, RawFormation,
-    RawFormationKind, RawGoal, RawKind, RawLimits, RawModels, RawObstacle, RawObstacleKind,
-    RawOrientation, RawScenario, RawShapeName, RawUavModel, RawUgv, RawUgvModel,
+    RawFormationKind, RawGoal, RawLimits, RawModels, RawObstacle, RawObstacleKind, RawOrientation,
+    RawScenario, RawShapeName, RawUavModel, RawUgv, RawUgvModel,
 };
 use super::{
     is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FaultAction,
@@ -278,8 +278,8 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
     let limits_ugv = limits(&ctx, "limits.ugv", &raw.limits.ugv)?;
     for (index, agent) in raw.agents.iter().enumerate() {
         let (fence, name) = match agent.kind {
-            RawKind::Uav => (limits_uav.geofence, "limits.uav.geofence"),
-            RawKind::Ugv => (limits_ugv.geofence, "limits.ugv.geofence"),
+            AgentKind::Uav => (limits_uav.geofence, "limits.uav.geofence"),
+            AgentKind::Ugv => (limits_ugv.geofence, "limits.ugv.geofence"),
         };
         if let Some((min, max)) = fence {
             let inside = (0..3).all(|k| agent.q[k] >= min[k] && agent.q[k] <= max[k]);
@@ -498,10 +498,7 @@ fn agents(ctx: &Ctx, raw: &[RawAgent]) -> Result<Vec<AgentSpec>, ScenarioError> 
                 format!("duplicate id (also agents[{first}].id)"),
             ));
         }
-        let kind = match a.kind {
-            RawKind::Uav => AgentKind::Uav,
-            RawKind::Ugv => AgentKind::Ugv,
-        };
+        let kind = a.kind;
         if kind == AgentKind::Ugv && a.id.len() > MAX_UGV_ID_LEN {
             return Err(ctx.invalid(
                 field("id"),

@@ -494,7 +494,7 @@ impl Node {
         self.seq_pose += 1;
         let pose = Pose {
             header: Header::new(self.config.id.clone(), self.seq_pose, stamp),
-            kind: self.config.kind_wire(),
+            kind: self.config.kind,
             q: state.q,
             p: state.p,
             yaw_rad: state.yaw_rad,
