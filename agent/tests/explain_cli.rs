@@ -384,7 +384,7 @@ fn the_product_law_is_explained_in_the_same_slots() {
         )
     };
     let centre = arr(&j["orientation"]["centroid"]);
-    let goal = Vec3::new(-1.55, 0.0, 1.0);
+    let goal = Vec3::new(-2.5, 0.0, 1.0);
     let waypoint = arr(&j["route"]["waypoint"]);
     assert!(((waypoint - centre).norm() - (goal - centre).norm()).abs() < 1e-9);
     let out = explain(&[path.to_str().unwrap()]);
