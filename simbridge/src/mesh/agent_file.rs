@@ -2,27 +2,24 @@
 //! (`<run>/agents/<id>.toml`, the `flockmesh-agent run FILE` format of the
 //! mesh contract).
 //!
-//! Every gain is written explicitly, resolved from the scenario (derived
-//! damping gains, ranges), so the agent computes with exactly the numbers
-//! the pure runner uses: a float printed by `toml` round-trips bit for bit.
+//! The file is the agent's own config type ([`RawAgentConfig`]),
+//! serialised: one definition of the format, so what the launcher writes
+//! is what `flockmesh-agent` reads. Every gain is written explicitly,
+//! resolved from the scenario (derived damping gains, ranges), so the agent
+//! computes with exactly the numbers the pure runner uses: a float printed
+//! by `toml` round-trips bit for bit.
 
-use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use flockmesh_agent::config::{
+    DriverKind, RawAgentConfig, RawCoordinator, RawFormation, RawGeofence, RawLimits, RawUgv,
+};
 use flockmesh_agent::law::{Gains, GainsConfig};
-use serde::Serialize;
+
+pub use flockmesh_agent::config::Timing;
 
 use crate::scenario::arr;
 use crate::scenario::{template_points, AgentKind, AgentSpec, Scenario};
-
-/// How the agent is clocked (`timing`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Timing {
-    /// One control step per `SimClock` tick.
-    Lockstep,
-    /// Its own timer at `rate_hz`.
-    Realtime,
-}
 
 /// Agent runtime timeouts written into every file.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,79 +49,6 @@ impl Default for AgentTimeouts {
             start_after_s: 0.5,
         }
     }
-}
-
-#[derive(Serialize)]
-struct AgentFile {
-    id: String,
-    kind: &'static str,
-    fleet: String,
-    rate_hz: f64,
-    driver: &'static str,
-    timing: &'static str,
-    neighbour_delay_ticks: usize,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pose_cell_m: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    receive_delay_ms: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    receive_loss: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    receive_loss_seed: Option<u64>,
-    lockstep_timeout_s: f64,
-    staleness_s: f64,
-    gone_after_s: f64,
-    hold_after_s: f64,
-    stop_after_s: f64,
-    gains: GainsConfig,
-    formation: FormationFile,
-    limits: LimitsFile,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    ugv: Option<UgvFile>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    coordinator: Option<CoordinatorFile>,
-    safety: flockmesh_agent::safety::SafetyConfig,
-}
-
-/// `[coordinator]`: every UGV stands for election and, as leader, clusters
-/// exactly as the pure runner does (same rule, period and seed).
-#[derive(Serialize)]
-struct CoordinatorFile {
-    candidate: bool,
-    period_s: f64,
-    start_after_s: f64,
-    clustering: flockmesh_coordinator::clustering::ClusterConfig,
-}
-
-#[derive(Serialize)]
-struct FormationFile {
-    kind: &'static str,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    points: Option<BTreeMap<String, [f64; 3]>>,
-}
-
-#[derive(Serialize)]
-struct LimitsFile {
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_speed: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    max_accel: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    geofence: Option<GeofenceFile>,
-}
-
-#[derive(Serialize)]
-struct GeofenceFile {
-    min: [f64; 3],
-    max: [f64; 3],
-}
-
-#[derive(Serialize)]
-struct UgvFile {
-    d_ugv: f64,
-    angle_deg: f64,
-    peer_radius: f64,
-    command: flockmesh_agent::config::UgvCommand,
 }
 
 /// Every field of `gains` as an explicit config value.
@@ -166,35 +90,29 @@ pub fn render(
 ) -> Result<String, toml::ser::Error> {
     let formation = &scenario.formation().formation;
     let formation = match template_points(formation) {
-        Some(points) => FormationFile {
-            kind: "shape",
+        Some(points) => RawFormation {
+            kind: Some("shape".into()),
             points: Some(points.iter().map(|(k, v)| (k.clone(), arr(v))).collect()),
         },
-        None => FormationFile {
-            kind: "lattice",
+        None => RawFormation {
+            kind: Some("lattice".into()),
             points: None,
         },
     };
     let limits = scenario.limits(agent.kind);
-    let file = AgentFile {
-        id: agent.id.clone(),
-        kind: match agent.kind {
-            AgentKind::Uav => "uav",
-            AgentKind::Ugv => "ugv",
-        },
-        fleet: fleet.to_string(),
-        rate_hz: 1.0 / scenario.dt_s(),
-        driver: "sim",
-        timing: match timing {
-            Timing::Lockstep => "lockstep",
-            Timing::Realtime => "realtime",
-        },
+    let file = RawAgentConfig {
+        id: Some(agent.id.clone()),
+        kind: Some(agent.kind),
+        fleet: Some(fleet.to_string()),
+        rate_hz: Some(1.0 / scenario.dt_s()),
+        driver: Some(DriverKind::Sim),
+        timing: Some(timing),
         // The scenario's neighbour delay: in ticks for lockstep agents, as
         // their receive delay (the same time) for realtime ones.
-        neighbour_delay_ticks: match timing {
-            Timing::Lockstep => scenario.neighbour_delay_ticks(),
+        neighbour_delay_ticks: Some(match timing {
+            Timing::Lockstep => scenario.neighbour_delay_ticks() as u64,
             Timing::Realtime => 0,
-        },
+        }),
         pose_cell_m,
         receive_delay_ms: match timing {
             Timing::Realtime if scenario.neighbour_delay_ticks() > 0 => {
@@ -202,29 +120,31 @@ pub fn render(
             }
             _ => None,
         },
+        receive_jitter_ms: None,
         receive_loss: (scenario.neighbour_loss() > 0.0).then(|| scenario.neighbour_loss()),
         receive_loss_seed: (scenario.neighbour_loss() > 0.0).then(|| scenario.seed()),
-        lockstep_timeout_s: timeouts.lockstep_timeout_s,
-        staleness_s: timeouts.staleness_s,
-        gone_after_s: timeouts.gone_after_s,
-        hold_after_s: timeouts.hold_after_s,
-        stop_after_s: timeouts.stop_after_s,
+        lockstep_timeout_s: Some(timeouts.lockstep_timeout_s),
+        staleness_s: Some(timeouts.staleness_s),
+        gone_after_s: Some(timeouts.gone_after_s),
+        hold_after_s: Some(timeouts.hold_after_s),
+        stop_after_s: Some(timeouts.stop_after_s),
         gains: explicit_gains(scenario.gains(agent.kind)),
         formation,
-        limits: LimitsFile {
+        limits: RawLimits {
             max_speed: limits.max_speed,
             max_accel: limits.max_accel,
-            geofence: limits.geofence.map(|(min, max)| GeofenceFile {
+            geofence: limits.geofence.map(|(min, max)| RawGeofence {
                 min: arr(&min),
                 max: arr(&max),
             }),
         },
         ugv: match (agent.kind, scenario.ugv()) {
-            (AgentKind::Ugv, Some(u)) => Some(UgvFile {
+            (AgentKind::Ugv, Some(u)) => Some(RawUgv {
                 d_ugv: u.d_ugv,
                 angle_deg: u.angle_deg,
                 peer_radius: u.peer_radius,
                 command: u.command,
+                omni: None,
             }),
             _ => None,
         },
@@ -233,11 +153,11 @@ pub fn render(
             scenario.ugv(),
             crate::runner::cluster_config(scenario),
         ) {
-            (AgentKind::Ugv, Some(u), Some(clustering)) => Some(CoordinatorFile {
-                candidate: true,
-                period_s: u.cluster_period_s,
-                start_after_s: timeouts.start_after_s,
-                clustering,
+            (AgentKind::Ugv, Some(u), Some(clustering)) => Some(RawCoordinator {
+                candidate: Some(true),
+                period_s: Some(u.cluster_period_s),
+                start_after_s: Some(timeouts.start_after_s),
+                clustering: Some(clustering),
             }),
             _ => None,
         },
