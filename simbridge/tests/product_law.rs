@@ -396,3 +396,37 @@ fn a_head_on_uav_goes_round_the_sphere() {
     assert!(goal <= 0.05, "stalled {goal} m from the goal");
     assert!(surface >= 0.15, "{surface} m from the surface");
 }
+
+/// The flocking velocity `p` of a fixed goal keeps the thesis's meaning
+/// under both laws: a velocity reference in the navigation term's damping,
+/// so the flock comes to rest `c2γ·p_r/c1γ` beyond `q_r` (6.1.4.1:
+/// 0.447214 · 0.1 / 0.05 = 0.894 m), not a goal that moves for ever. A
+/// moving goal is `[[goal.waypoints]]` (docs/product-law.md).
+#[test]
+fn a_flocking_velocity_at_a_fixed_goal_leaves_the_flock_at_rest_at_its_offset() {
+    use flockmesh_agent::law::Law;
+    use flockmesh_simbridge::scenario::law::with_law;
+    let text = std::fs::read_to_string(shipped("6.1.4.1-obstacle-beside-path.toml")).unwrap();
+    let offset = 0.447214 * 0.1 / 0.05;
+    for law in [Law::Thesis, Law::Flockmesh] {
+        let text = with_law(&text, law).unwrap();
+        let s = Scenario::from_toml_str(&text, "6.1.4.1").unwrap_or_else(|e| panic!("{e}"));
+        let run = simulate(&s).unwrap();
+        let m = flockmesh_simbridge::metrics::compute(&s, &run);
+        let goal = m.goal.as_ref().expect("a goal").error_final_m;
+        let last = run.ticks.last().expect("ticks");
+        let n = last.agents.len() as f64;
+        let speed = (last.agents.iter().map(|a| a.p).sum::<Vec3>() / n).norm();
+        eprintln!(
+            "{law:?}: goal error {goal:.4} m (offset {offset:.4} m), centroid speed {speed:.4} m/s"
+        );
+        assert!(
+            (goal - offset).abs() < 0.01,
+            "{law:?}: {goal} m, not the offset {offset} m"
+        );
+        assert!(
+            speed < 0.01,
+            "{law:?}: the flock still moves at {speed} m/s"
+        );
+    }
+}

@@ -1,0 +1,202 @@
+//! The simbridge's publishing side: the robots' states, the clock, the
+//! mission, in the protocol's order.
+
+use super::*;
+
+/// The simbridge's publishing side: one session, every put blocking on
+/// congestion, in the protocol's order.
+pub(super) struct Bridge<'a> {
+    pub(super) session: &'a Session,
+    pub(super) keys: &'a Keys,
+    pub(super) scenario: &'a Scenario,
+    pub(super) me: AgentId,
+    pub(super) ids: Vec<AgentId>,
+    pub(super) obstacle_ids: Vec<ObstacleId>,
+    pub(super) last_goal: Option<Option<crate::scenario::GoalPoint>>,
+    pub(super) last_obstacles: Option<(Vec<ObstacleGeometry>, Vec<Vec3>)>,
+    pub(super) seq: u64,
+}
+
+impl std::fmt::Debug for Bridge<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bridge")
+            .field("seq", &self.seq)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'a> Bridge<'a> {
+    pub(super) fn new(
+        session: &'a Session,
+        keys: &'a Keys,
+        scenario: &'a Scenario,
+    ) -> Result<Self> {
+        Ok(Bridge {
+            session,
+            keys,
+            scenario,
+            me: id(SIMBRIDGE_ID)?,
+            ids: scenario
+                .agents()
+                .iter()
+                .map(|a| id(&a.id))
+                .collect::<Result<_>>()?,
+            obstacle_ids: scenario
+                .obstacles()
+                .iter()
+                .map(|o| ObstacleId::new(&o.id).map_err(|e| anyhow!("obstacle {:?}: {e}", o.id)))
+                .collect::<Result<_>>()?,
+            last_goal: None,
+            last_obstacles: None,
+            seq: 0,
+        })
+    }
+
+    pub(super) fn header(&mut self, stamp: Stamp) -> Header {
+        self.seq += 1;
+        Header::new(self.me.clone(), self.seq, stamp)
+    }
+
+    pub(super) async fn put_bytes(&self, key: String, bytes: Vec<u8>) -> Result<()> {
+        self.session
+            .put(key.as_str(), bytes)
+            .congestion_control(CongestionControl::Block)
+            .await
+            .map_err(|e| anyhow!("publishing on {key}: {e}"))
+    }
+
+    pub(super) async fn put<M: flockmesh_schemas::Message>(
+        &self,
+        key: String,
+        msg: &M,
+    ) -> Result<()> {
+        let bytes = encode(msg).map_err(|e| anyhow!("encoding for {key}: {e}"))?;
+        self.put_bytes(key, bytes).await
+    }
+
+    /// Steps 1 and 2 of a lockstep tick (also every realtime tick): goal and
+    /// obstacles when they change, then every robot's state. (Assignments
+    /// come from the UGV agents' elected coordinator, not from here.)
+    pub(super) async fn publish_tick(
+        &mut self,
+        sim: &Simulation<'_>,
+        plan: &TickPlan,
+        mode: MeshMode,
+    ) -> Result<()> {
+        let stamp = match mode {
+            MeshMode::Lockstep => Stamp::Tick(plan.tick),
+            MeshMode::Realtime => Stamp::UnixNanos(flockmesh_coordinator::net::unix_nanos()),
+        };
+        let scenario = self.scenario;
+        if self.last_goal.as_ref() != Some(&plan.goal) {
+            if let Some(goal) = &plan.goal {
+                let orientation = scenario
+                    .orientation()
+                    .map(|o| -> Result<WireOrientation> {
+                        Ok(WireOrientation {
+                            reference_rad: o.reference_rad,
+                            agent: id(&o.agent)?,
+                        })
+                    })
+                    .transpose()?;
+                let msg = WireGoal {
+                    header: self.header(stamp),
+                    q_r: arr(&goal.q),
+                    p_r: arr(&goal.p),
+                    waypoints: Vec::new(),
+                    orientation,
+                };
+                self.put(self.keys.goal(), &msg).await?;
+            }
+            self.last_goal = Some(plan.goal);
+        }
+        let now = (plan.obstacles.clone(), plan.obstacle_velocities.clone());
+        if self.last_obstacles.as_ref() != Some(&now) {
+            let obstacles = plan
+                .obstacles
+                .iter()
+                .zip(&self.obstacle_ids)
+                .zip(&plan.obstacle_velocities)
+                .map(|((g, oid), w)| WireObstacle {
+                    id: oid.clone(),
+                    shape: match g {
+                        ObstacleGeometry::Sphere { centre, radius } => Shape::Sphere {
+                            centre: arr(centre),
+                            radius: *radius,
+                        },
+                        ObstacleGeometry::Wall { point, normal } => Shape::Wall {
+                            point: arr(point),
+                            normal: arr(normal),
+                        },
+                    },
+                    velocity: arr(w),
+                })
+                .collect();
+            let msg = WireObstacles {
+                header: self.header(stamp),
+                obstacles,
+            };
+            self.put(self.keys.obstacles(), &msg).await?;
+            self.last_obstacles = Some(now);
+        }
+        let infos = sim.agent_infos();
+        for (i, info) in infos.iter().enumerate() {
+            let (q, p) = plan.measured[i];
+            let msg = RobotState {
+                header: self.header(stamp),
+                kind: info.kind,
+                q: arr(&q),
+                p: arr(&p),
+                yaw_rad: plan.yaw_rad[i],
+                yaw_rate_rad_s: 0.0,
+            };
+            self.put(self.keys.robot_state(&self.ids[i]), &msg).await?;
+        }
+        Ok(())
+    }
+
+    /// Whether `agent`'s alive token is up now (asked of the mesh).
+    pub(super) async fn token_alive(&self, agent: &str) -> Result<bool> {
+        let replies = self
+            .session
+            .liveliness()
+            .get(self.keys.alive(&id(agent)?))
+            .await
+            .map_err(|e| anyhow!("asking for {agent}'s alive token: {e}"))?;
+        let mut alive = false;
+        while let Ok(reply) = replies.recv_async().await {
+            alive |= reply.result().is_ok();
+        }
+        Ok(alive)
+    }
+
+    /// Step 3 of a lockstep tick.
+    pub(super) async fn publish_clock(
+        &mut self,
+        plan: &TickPlan,
+        roster: &BTreeSet<String>,
+    ) -> Result<()> {
+        let roster = roster.iter().map(|r| id(r)).collect::<Result<Vec<_>>>()?;
+        let msg = SimClock {
+            header: self.header(Stamp::Tick(plan.tick)),
+            tick: plan.tick,
+            dt_s: self.scenario.dt_s(),
+            t_s: plan.t,
+            roster,
+        };
+        self.put(self.keys.sim_clock(), &msg).await
+    }
+
+    pub(super) async fn estop(&mut self, engaged: bool, tick: u64) -> Result<()> {
+        let msg = Estop {
+            header: self.header(Stamp::Tick(tick)),
+            engaged,
+            reason: if engaged {
+                "scenario fault: estop".into()
+            } else {
+                "scenario fault: clear".into()
+            },
+        };
+        self.put(self.keys.estop(), &msg).await
+    }
+}
