@@ -121,7 +121,6 @@ const CEILINGS: &[(&str, usize)] = &[
     ("simbridge/src/report.rs", 1928),
     ("simbridge/src/scenario/validate.rs", 1049),
     ("simbridge/src/runner/sim.rs", 936),
-    ("agent/src/explain.rs", 853),
     ("simbridge/src/metrics.rs", 739),
     ("simbridge/src/scenario/mod.rs", 737),
     ("agent/src/config.rs", 717),
