@@ -119,7 +119,6 @@ const MAX_LINES: usize = 600;
 /// remove the entry when it is under the limit.
 const CEILINGS: &[(&str, usize)] = &[
     ("simbridge/src/report.rs", 1928),
-    ("simbridge/src/scenario/validate.rs", 1049),
     ("simbridge/src/runner/sim.rs", 936),
     ("simbridge/src/metrics.rs", 739),
     ("simbridge/src/scenario/mod.rs", 737),
