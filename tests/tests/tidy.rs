@@ -118,7 +118,6 @@ const MAX_LINES: usize = 600;
 /// past while it waits to be split. Lower a ceiling when a file shrinks;
 /// remove the entry when it is under the limit.
 const CEILINGS: &[(&str, usize)] = &[
-    ("simbridge/src/report.rs", 1928),
     ("simbridge/src/runner/sim.rs", 936),
     ("simbridge/src/metrics.rs", 739),
     ("simbridge/src/scenario/mod.rs", 737),

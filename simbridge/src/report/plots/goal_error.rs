@@ -1,0 +1,56 @@
+//! The plot of the centroid's distance to the goal.
+
+use super::super::*;
+
+pub(in crate::report) fn plot_goal_error(run: &RunData, path: &Path) -> Result<()> {
+    let Some(goal) = &run.goal else {
+        bail!("the run has no goal");
+    };
+    let root = new_root(path, SERIES_SIZE)?;
+    let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
+    let (top, bottom) = chart_area.split_vertically(SERIES_SIZE.1 / 2);
+    let t_max = run.duration();
+    let mut pos = Vec::new();
+    let mut vel = Vec::new();
+    for k in sampled(run.t.len(), MAX_POINTS) {
+        let t = run.t[k];
+        match run.centroid(k) {
+            Some((qc, pc)) => {
+                let (qr, pr) = goal.at(t);
+                pos.push((t, norm(sub(qc, qr))));
+                vel.push((t, norm(sub(pc, pr))));
+            }
+            None => {
+                pos.push((t, f64::NAN));
+                vel.push((t, f64::NAN));
+            }
+        }
+    }
+    let pos = [Series {
+        label: "‖q_c − q_r‖".to_string(),
+        colour: PALETTE[0],
+        dashed: false,
+        points: pos,
+    }];
+    let vel = [Series {
+        label: "‖p_c − p_r‖".to_string(),
+        colour: PALETTE[1],
+        dashed: false,
+        points: vel,
+    }];
+    series_chart(
+        &top,
+        &format!("{}: centroid-to-goal error", run.name),
+        "position (m)",
+        t_max,
+        &pos,
+        &[],
+        Some(0.0),
+    )?;
+    series_chart(&bottom, "", "velocity (m/s)", t_max, &vel, &[], Some(0.0))?;
+    let mut entries = legend_entries(&pos, &[]);
+    entries.extend(legend_entries(&vel, &[]));
+    draw_legend(&root, &legend_area, "Centroid error", &entries)?;
+    root.present().map_err(draw_err)?;
+    Ok(())
+}
