@@ -118,13 +118,13 @@ const MAX_LINES: usize = 600;
 /// past while it waits to be split. Lower a ceiling when a file shrinks;
 /// remove the entry when it is under the limit.
 const CEILINGS: &[(&str, usize)] = &[
-    ("simbridge/src/runner/sim.rs", 936),
+    ("simbridge/src/runner/sim.rs", 933),
     ("simbridge/src/metrics.rs", 739),
-    ("simbridge/src/scenario/mod.rs", 737),
-    ("agent/src/config.rs", 717),
+    ("simbridge/src/scenario/mod.rs", 725),
+    ("agent/src/config.rs", 709),
     ("simbridge/src/bench.rs", 689),
     ("coordinator/src/clustering/mod.rs", 686),
-    ("tests/src/lib.rs", 644),
+    ("tests/src/lib.rs", 641),
     ("agent/src/law/terms.rs", 619),
 ];
 
