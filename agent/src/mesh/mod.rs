@@ -24,7 +24,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use flockmesh_coordinator::election::StepDownReason;
 use flockmesh_coordinator::net::{unix_nanos, zerr, ZenohArgs};
-use flockmesh_schemas::{encode, parse_key, Keys, Topic};
+use flockmesh_schemas::{encode, parse_key, AgentId, Keys, Topic};
 use tokio::sync::mpsc;
 use tracing::{info, info_span, warn, Instrument as _};
 use zenoh::qos::CongestionControl;
@@ -74,7 +74,10 @@ impl Sink {
 
 /// The publishers and the driver the node's outputs go to.
 struct Shell<D: RobotDriver> {
-    config: AgentConfig,
+    /// This agent (the key of its pose replies).
+    id: AgentId,
+    /// How long a lockstep tick waits before it warns (for the log).
+    lockstep_timeout: Duration,
     keys: Keys,
     epoch: Instant,
     driver: D,
@@ -180,7 +183,7 @@ impl<D: RobotDriver> Shell<D> {
                 poses_of_tick,
                 ?missing,
                 assignment,
-                waited_s = self.config.lockstep_timeout.as_secs_f64(),
+                waited_s = self.lockstep_timeout.as_secs_f64(),
                 "lockstep: still waiting"
             ),
             Event::SimulationRestarted { tick } => {
@@ -200,7 +203,7 @@ impl<D: RobotDriver> Shell<D> {
             return Ok(());
         };
         let (key, bytes) = match &reply {
-            Reply::Pose(p) => (self.keys.pose(&self.config.id), encode(p)),
+            Reply::Pose(p) => (self.keys.pose(&self.id), encode(p)),
             Reply::Goal(g) => (self.keys.goal(), encode(g)),
             Reply::Obstacles(o) => (self.keys.obstacles(), encode(o)),
             Reply::Assignment(a) => (self.keys.assignment(), encode(a)),
@@ -357,7 +360,8 @@ async fn run_inner(
         shards,
         telemetry_pub,
         assignment_pub,
-        config: config.clone(),
+        id: id.clone(),
+        lockstep_timeout: config.lockstep_timeout,
     };
     let mut node = Node::new(config, shell.now())?;
 
@@ -387,7 +391,7 @@ async fn run_inner(
 
     // The candidate token first: whoever sees us alive can already see
     // whether we stand for election.
-    let candidate_token = match &shell.config.coordinator {
+    let candidate_token = match &node.config().coordinator {
         Some(c) if c.candidate => Some(
             session
                 .liveliness()
@@ -402,7 +406,7 @@ async fn run_inner(
         .declare_token(keys.alive(&id))
         .await
         .map_err(zerr("declaring the liveliness token"))?;
-    info!(timing = ?shell.config.timing, driver = ?shell.config.driver, "agent running");
+    info!(timing = ?node.config().timing, driver = ?node.config().driver, "agent running");
 
     tokio::pin!(shutdown);
     let result: anyhow::Result<()> = loop {
@@ -444,7 +448,7 @@ async fn run_inner(
     if report.injected_drops > 0 {
         info!(
             dropped = report.injected_drops,
-            share = shell.config.receive_loss,
+            share = node.config().receive_loss,
             "receive-loss stage"
         );
     }
@@ -522,9 +526,9 @@ async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, shell: &Shell<D>
     // bounds a missing answer. In lockstep what a (re)started agent knows
     // must not depend on how busy the machine is, so it waits as long as
     // a tick may.
-    let timeout = match shell.config.timing {
+    let timeout = match node.config().timing {
         Timing::Realtime => Duration::from_secs(1),
-        Timing::Lockstep => shell.config.lockstep_timeout.max(Duration::from_secs(1)),
+        Timing::Lockstep => shell.lockstep_timeout.max(Duration::from_secs(1)),
     };
     let keys = &shell.keys;
     let mut gets = vec![

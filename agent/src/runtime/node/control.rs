@@ -50,6 +50,16 @@ fn micros(d: Duration) -> u32 {
 }
 
 impl Node {
+    /// The clock the failsafe reads: realtime, the monotonic time;
+    /// lockstep, simulated time at the current tick (a state stamped for
+    /// tick k is fresh at tick k however long the machine took).
+    pub(super) fn control_clock(&self, now: Now) -> Duration {
+        match self.config.timing {
+            crate::config::Timing::Realtime => now.mono,
+            crate::config::Timing::Lockstep => self.lockstep.time(),
+        }
+    }
+
     /// Realtime: the fresh neighbours with the age of their state (since
     /// the sender measured it, when its stamp is plausible, else since it
     /// arrived), and the robots of this kind lost but not yet gone.
@@ -106,11 +116,7 @@ impl Node {
             let d = self.supervisor.own_state(t);
             self.mode_decision(d);
         }
-        let clock = match self.config.timing {
-            crate::config::Timing::Realtime => now.mono,
-            crate::config::Timing::Lockstep => self.lockstep.time(),
-        };
-        let d = self.supervisor.tick(clock);
+        let d = self.supervisor.tick(self.control_clock(now));
         self.mode_decision(d);
         let output = match self.own.clone() {
             Some(state) => self.step_on(&state, dt, heard),

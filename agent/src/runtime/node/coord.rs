@@ -83,7 +83,7 @@ impl Node {
     }
 
     /// An assignment sample.
-    pub(super) fn assignment(&mut self, key: &str, bytes: &[u8], _now: Now) {
+    pub(super) fn assignment(&mut self, key: &str, bytes: &[u8]) {
         if self.coord.is_none() {
             return; // UAVs follow no assignment
         }

@@ -419,16 +419,12 @@ impl Node {
                     self.obstacles = Some(o);
                 }
             }
-            Source::Assignment => self.assignment(key, bytes, now),
+            Source::Assignment => self.assignment(key, bytes),
             Source::Estop => {
                 let Some(e) = self.decode::<Estop>(key, bytes) else {
                     return;
                 };
-                let at = match self.config.timing {
-                    Timing::Realtime => now.mono,
-                    Timing::Lockstep => self.lockstep.time(),
-                };
-                let d = self.supervisor.estop(e.engaged, at);
+                let d = self.supervisor.estop(e.engaged, self.control_clock(now));
                 let changed = d.transition.is_some();
                 self.mode_decision(d);
                 if changed && d.mode == Mode::Estop {
