@@ -150,6 +150,8 @@ def main() -> int:
     ap.add_argument("--start", default="0,0,1", help="--sim: start position x,y,z")
     ap.add_argument("--stale-s", type=float, default=0.5)
     ap.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
+    ap.add_argument("--until-landed", action="store_true",
+                    help="stop once the robot has landed (bounded by --seconds)")
     args = ap.parse_args()
     if not wire.ID.fullmatch(args.id):
         print(f"--id {args.id!r}: not a Flockmesh id", file=sys.stderr)
@@ -203,6 +205,9 @@ def main() -> int:
             q, v, yaw = radio.state()
             seq += 1
             pub.put(wire.encode_robot_state(args.id, seq, time.time_ns(), "Uav", q, v, yaw, 0.0))
+            with lock:
+                if args.until_landed and bridge.landed:
+                    break
             time.sleep(max(0.0, period - (time.monotonic() - now)))
     except KeyboardInterrupt:
         pass

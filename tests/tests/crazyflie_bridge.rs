@@ -49,7 +49,9 @@ fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
             &endpoint,
             "--sim",
         ])
-        .args(["--start", "0,0,1", "--seconds", "14"]);
+        // Until it has landed (an event), bounded by a minute on a busy
+        // machine, not a guess at how long the landing takes.
+        .args(["--start", "0,0,1", "--seconds", "60", "--until-landed"]);
     let mut bridge = Process::spawn(bridge, dir.path(), "bridge", None).unwrap();
 
     let mut agent = command("flockmesh-agent").unwrap();
@@ -68,7 +70,7 @@ fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
 
     std::thread::sleep(Duration::from_secs(7));
     agent.kill().unwrap();
-    let status = bridge.wait(Duration::from_secs(30)).unwrap();
+    let status = bridge.wait(Duration::from_secs(60)).unwrap();
     assert!(status.success(), "{}", bridge.logs());
     let stdout = std::fs::read_to_string(dir.path().join("bridge.stdout")).unwrap();
     let summary: serde_json::Value = serde_json::from_str(stdout.trim())
