@@ -3,7 +3,7 @@
 //! - [`scenario`]: scenario files (TOML) parsed and validated.
 //! - [`runner`]: the pure runner ([`runner::simulate`], [`runner::run_pure`]).
 //! - [`mesh`]: mesh runs (lockstep, realtime) with real agent processes.
-//! - [`output`]: the run folder writers.
+//! - [`run_folder`]: the run folder, written and read back typed.
 //! - [`metrics`]: DESIGN §7 metrics and the `[expect]` checks.
 //! - [`model`], [`grid`]: robot models and the spatial grid.
 //! - [`report`]: plots of a run folder.
@@ -15,9 +15,9 @@ pub mod mesh;
 pub mod metrics;
 pub mod model;
 pub mod network_effects;
-pub mod output;
 pub mod record;
 pub mod report;
+pub mod run_folder;
 pub mod runner;
 pub mod scenario;
 

@@ -24,7 +24,7 @@ use std::time::Duration;
 
 use flockmesh_simbridge::mesh::{default_agent_binary, run_mesh, Agents, MeshMode, MeshOptions};
 use flockmesh_simbridge::metrics::Metrics;
-use flockmesh_simbridge::output::files;
+use flockmesh_simbridge::run_folder::{self, files};
 use flockmesh_simbridge::runner::{run_pure, RunOptions, RunSummary};
 use flockmesh_simbridge::scenario::Scenario;
 
@@ -304,12 +304,8 @@ fn study(
                     reason,
                 };
                 let summary = run_mesh(s, &mesh).map_err(|e| fail(format!("{e:#}")))?;
-                let events: Vec<serde_json::Value> =
-                    std::fs::read_to_string(dir.join("events.jsonl"))
-                        .map_err(|e| fail(format!("events.jsonl: {e}")))?
-                        .lines()
-                        .filter_map(|l| serde_json::from_str(l).ok())
-                        .collect();
+                let events = run_folder::read_events(&dir.join(files::EVENTS))
+                    .map_err(|e| fail(e.to_string()))?;
                 let ugvs: Vec<String> = s
                     .agents()
                     .iter()

@@ -19,6 +19,7 @@
 //! events ([`failovers`]).
 
 use crate::metrics::{self, Metrics};
+use crate::record::{Event, EventKind};
 use crate::runner::{simulate, RunError};
 use crate::scenario::{Scenario, ScenarioError};
 
@@ -221,60 +222,56 @@ pub fn table(cells: &[Cell]) -> String {
     s
 }
 
-/// Failover times from a mesh run's `events.jsonl` lines: for every kill or
-/// pause of the UGV the others were following, the seconds until every
-/// other live UGV (of `ugvs`) follows an assignment from another leader.
-/// A fault never recovered from within the run counts as the time left
-/// until the run's last event, so a slow failover is not hidden.
-pub fn failovers(events: &[serde_json::Value], ugvs: &[String]) -> Vec<f64> {
+/// Failover times from a mesh run's events: for every kill or pause of the
+/// UGV the others were following, the seconds until every other live UGV
+/// (of `ugvs`) follows an assignment from another leader. A fault never
+/// recovered from within the run counts as the time left until the run's
+/// last event, so a slow failover is not hidden.
+pub fn failovers(events: &[Event], ugvs: &[String]) -> Vec<f64> {
     use std::collections::{BTreeMap, BTreeSet};
-    let kind = |e: &serde_json::Value| e["kind"].as_str().unwrap_or("").to_owned();
-    let text = |e: &serde_json::Value, k: &str| e[k].as_str().map(str::to_owned);
-    let time = |e: &serde_json::Value| e["t"].as_f64().unwrap_or(0.0);
-    let end = events.iter().map(time).fold(0.0, f64::max);
+    let end = events.iter().map(|e| e.t).fold(0.0, f64::max);
     // Who follows which leader, and who is up, as the events replay.
+    let apply =
+        |e: &Event, follows: &mut BTreeMap<String, String>, down: &mut BTreeSet<String>| match &e
+            .kind
+        {
+            EventKind::UgvAssignment { ugv, leader, .. } => {
+                follows.insert(ugv.clone(), leader.clone());
+            }
+            EventKind::Fault {
+                fault,
+                agent: Some(a),
+                ..
+            } => match fault.as_str() {
+                "kill" | "pause" => {
+                    down.insert(a.clone());
+                }
+                "restart" | "resume" => {
+                    down.remove(a);
+                }
+                _ => {}
+            },
+            _ => {}
+        };
     let mut follows: BTreeMap<String, String> = BTreeMap::new();
     let mut down: BTreeSet<String> = BTreeSet::new();
-    let apply = |e: &serde_json::Value,
-                 follows: &mut BTreeMap<String, String>,
-                 down: &mut BTreeSet<String>| {
-        match kind(e).as_str() {
-            "ugv_assignment" => {
-                if let (Some(u), Some(l)) = (text(e, "ugv"), text(e, "leader")) {
-                    follows.insert(u, l);
-                }
-            }
-            "fault" => {
-                if let (Some(f), Some(a)) = (text(e, "fault"), text(e, "agent")) {
-                    match f.as_str() {
-                        "kill" | "pause" => {
-                            down.insert(a);
-                        }
-                        "restart" | "resume" => {
-                            down.remove(&a);
-                        }
-                        _ => {}
-                    }
-                }
-            }
-            _ => {}
-        }
-    };
     let mut out = Vec::new();
     for (i, e) in events.iter().enumerate() {
-        let fault = (kind(e) == "fault")
-            .then(|| text(e, "fault"))
-            .flatten()
-            .filter(|f| f == "kill" || f == "pause");
-        let target = text(e, "agent");
-        let was_leader = target
+        let stopped = match &e.kind {
+            EventKind::Fault {
+                fault,
+                agent: Some(a),
+                ..
+            } if fault == "kill" || fault == "pause" => Some(a.clone()),
+            _ => None,
+        };
+        let was_leader = stopped
             .as_ref()
             .is_some_and(|a| follows.iter().any(|(u, l)| u != a && l == a));
         apply(e, &mut follows, &mut down);
-        let (Some(_), Some(agent), true) = (fault, target, was_leader) else {
+        let (Some(agent), true) = (stopped, was_leader) else {
             continue;
         };
-        let t0 = time(e);
         let (mut f, mut d) = (follows.clone(), down.clone());
         let mut done = None;
         for later in &events[i + 1..] {
@@ -288,11 +285,11 @@ pub fn failovers(events: &[serde_json::Value], ugvs: &[String]) -> Vec<f64> {
                     .iter()
                     .all(|u| f.get(*u).is_some_and(|l| *l != agent))
             {
-                done = Some(time(later) - t0);
+                done = Some(later.t - e.t);
                 break;
             }
         }
-        out.push(done.unwrap_or(end - t0));
+        out.push(done.unwrap_or(end - e.t));
     }
     out
 }
@@ -315,20 +312,30 @@ mod tests {
         assert!(with_network("not toml [", 1, 0.0).is_err());
     }
 
-    fn ev(t: f64, kind: &str, fields: &[(&str, &str)]) -> serde_json::Value {
-        let mut v = serde_json::json!({ "t": t, "kind": kind });
-        for (k, x) in fields {
-            v[*k] = serde_json::Value::String((*x).to_owned());
-        }
-        v
+    fn ev(t: f64, kind: EventKind) -> Event {
+        Event { t, tick: 0, kind }
     }
 
-    fn follows(t: f64, ugv: &str, leader: &str) -> serde_json::Value {
-        ev(t, "ugv_assignment", &[("ugv", ugv), ("leader", leader)])
+    fn follows(t: f64, ugv: &str, leader: &str) -> Event {
+        let (ugv, leader) = (ugv.to_owned(), leader.to_owned());
+        ev(
+            t,
+            EventKind::UgvAssignment {
+                ugv,
+                term: 1,
+                leader,
+            },
+        )
     }
 
-    fn fault(t: f64, f: &str, agent: &str) -> serde_json::Value {
-        ev(t, "fault", &[("fault", f), ("agent", agent)])
+    fn fault(t: f64, f: &str, agent: &str) -> Event {
+        let kind = EventKind::Fault {
+            fault: f.to_owned(),
+            agent: Some(agent.to_owned()),
+            key: None,
+            count: None,
+        };
+        ev(t, kind)
     }
 
     #[test]
@@ -357,7 +364,7 @@ mod tests {
             follows(18.5, "ugv2", "ugv1"),
             follows(18.5, "ugv3", "ugv1"),
             fault(20.0, "kill", "ugv1"),
-            ev(22.0, "run_finished", &[]),
+            ev(22.0, EventKind::RunFinished { ticks: 440 }),
         ];
         let f = failovers(&events, &ugvs);
         let want = [0.30, 1.1, 2.0];

@@ -8,7 +8,7 @@
 use std::sync::Arc;
 
 use flockmesh_agent::law::Terms;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::scenario::{AgentKind, GoalPoint, ObstacleGeometry, Vec3};
 
@@ -93,7 +93,7 @@ pub struct TickRecord {
 }
 
 /// A UGV's assignment as reported in a `cluster_reconfigured` event.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct EventAssignment {
     /// UGV id.
     pub ugv: String,
@@ -102,8 +102,8 @@ pub struct EventAssignment {
 }
 
 /// Something that happened during a run (`events.jsonl`). Serialises with
-/// `kind` as the tag; the writer adds `t` and `tick`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// `kind` as the tag, after the [`Event`]'s `t` and `tick`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum EventKind {
     /// The run began.
@@ -221,14 +221,16 @@ pub enum EventKind {
     },
 }
 
-/// One event with its time.
-#[derive(Clone, Debug, PartialEq)]
+/// One event with its time: one line of `events.jsonl`, keys `t`, `tick`,
+/// `kind`, then the event's fields.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Event {
-    /// Tick at which it happened.
-    pub tick: u64,
     /// Its time (s).
     pub t: f64,
+    /// Tick at which it happened.
+    pub tick: u64,
     /// What happened.
+    #[serde(flatten)]
     pub kind: EventKind,
 }
 

@@ -7,92 +7,184 @@
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
+use flockmesh_agent::law::Terms;
+use flockmesh_simbridge::metrics::compute;
 use flockmesh_simbridge::report::{
     self, DISTANCES_PNG, GOAL_ERROR_PNG, OBSTACLES_PNG, ORIENTATION_PNG, PATHS_PNG, PATHS_SIZE,
     SAFETY_PNG, SERIES_SIZE, UGV_CLUSTER_PNG,
 };
+use flockmesh_simbridge::run_folder::write_run;
+use flockmesh_simbridge::runner::{AgentInfo, AgentRecord, ClusterRecord, Run, TickRecord};
+use flockmesh_simbridge::scenario::{Scenario, Vec3};
 
-const HEADER: &str = "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,grad_x,grad_y,grad_z,\
-cons_x,cons_y,cons_z,int_x,int_y,int_z,beta_x,beta_y,beta_z,gamma_x,gamma_y,gamma_z,\
-delta_x,delta_y,delta_z,u_x,u_y,u_z,neighbours";
+/// The synthetic fleet: three UAVs (and, with extras, one UGV, a static
+/// sphere, a sphere that jumps once at 5 s, a wall, a goal that moves at 6 s
+/// and an orientation reference).
+fn synthetic_scenario(with_extras: bool) -> Scenario {
+    let uavs = r#"
+[scenario]
+name = "synthetic"
+dt_s = 0.05
+duration_s = 9.95
 
-/// Writes a run folder: three UAVs closing into a triangle while the
-/// formation turns and drifts towards a goal, one UGV trailing their
-/// centroid, a static sphere, a wall and a sphere that jumps once.
-fn synthetic_run(dir: &Path, with_extras: bool) {
-    let ticks = 200;
-    let dt = 0.05;
-    let mut traj = String::from(HEADER);
-    traj.push('\n');
-    let mut clusters = String::from("tick,t,ugv,cx,cy,cz,members\n");
-    let mut obstacles = String::from("tick,t,id,kind,cx,cy,cz,radius\n");
-    for k in 0..ticks {
-        let t = k as f64 * dt;
-        let shrink = 1.0 + (-t / 3.0).exp();
-        let turn = 1.5 * (-t / 4.0).exp();
-        let drift = 0.1 * t;
-        let mut centroid = [0.0; 2];
-        for (n, id) in ["uav1", "uav2", "uav3"].iter().enumerate() {
-            let a = turn + n as f64 * 2.0 * std::f64::consts::PI / 3.0;
-            let r = 0.2887 * shrink;
-            let (x, y) = (drift + r * a.cos(), r * a.sin());
-            centroid[0] += x / 3.0;
-            centroid[1] += y / 3.0;
-            let others: Vec<&str> = ["uav1", "uav2", "uav3"]
-                .into_iter()
-                .filter(|o| o != id)
-                .collect();
-            let mut row = format!("{k},{t},{id},uav,{x},{y},1,0.1,0,0,{x},{y},1,0.1,0,0");
-            row.push_str(&",0".repeat(21));
-            writeln!(row, ",{}", others.join(";")).unwrap();
-            traj.push_str(&row);
-        }
-        if with_extras {
-            let (x, y) = (
-                centroid[0] - 0.5 - 0.3 * (-t).exp(),
-                centroid[1] + 0.05 * (t * 3.0).sin(),
-            );
-            let mut row = format!("{k},{t},ugv1,ugv,{x},{y},0,0.1,0,0,{x},{y},0,0.1,0,0");
-            row.push_str(&",0".repeat(21));
-            row.push_str(",cluster-ugv1\n");
-            traj.push_str(&row);
-            writeln!(
-                clusters,
-                "{k},{t},ugv1,{},{},1,uav1;uav2;uav3",
-                centroid[0], centroid[1]
-            )
-            .unwrap();
-            let (cx, cy) = if t < 5.0 { (0.5, -0.8) } else { (1.2, 0.7) };
-            writeln!(obstacles, "{k},{t},o2,sphere,{cx},{cy},1,0.15").unwrap();
-        }
-    }
-    std::fs::write(dir.join("trajectory.csv"), traj).unwrap();
-    let resolved = if with_extras {
-        std::fs::write(dir.join("clusters.csv"), clusters).unwrap();
-        std::fs::write(dir.join("obstacles.csv"), obstacles).unwrap();
-        r#"{
-          "scenario": {"name": "synthetic", "dt_s": 0.05},
-          "gains": {"uav": {"d": 0.5, "d_obs": 0.3}, "ugv": {"d": 0.5, "d_obs": 0.3}},
-          "formation": {"kind": "lattice", "shape": null, "points": null},
-          "goal": {"q": [1.5, 0.0, 1.0], "p": [0.0, 0.0, 0.0],
-                   "waypoints": [{"t_s": 6.0, "tick": 120, "q": [2.0, 0.0, 1.0], "p": [0.0, 0.0, 0.0]}]},
-          "orientation": {"reference_deg": 0.0, "agent": "uav1"},
-          "obstacles": [
-            {"id": "o1", "kind": "sphere", "centre": [0.8, 0.9, 1.0], "radius": 0.25},
-            {"id": "o2", "kind": "sphere", "centre": [0.5, -0.8, 1.0], "radius": 0.15,
-             "waypoints": [{"t_s": 5.0, "tick": 100, "centre": [1.2, 0.7, 1.0]}], "interpolate": false},
-            {"id": "w1", "kind": "wall", "point": [0.0, -1.2, 1.0], "normal": [0.0, 1.0, 0.0]}
-          ],
-          "ugv": {"d_ugv": 0.5, "angle_deg": 180.0}
-        }"#
+[[agents]]
+id = "uav1"
+kind = "uav"
+q = [0.0, 0.0, 1.0]
+[[agents]]
+id = "uav2"
+kind = "uav"
+q = [0.5, 0.0, 1.0]
+[[agents]]
+id = "uav3"
+kind = "uav"
+q = [0.25, 0.433, 1.0]
+"#;
+    let extras = r#"
+[[agents]]
+id = "ugv1"
+kind = "ugv"
+q = [-0.5, 0.0, 0.0]
+
+[ugv]
+d_ugv = 0.5
+angle_deg = 180.0
+
+[goal]
+q = [1.5, 0.0, 1.0]
+[[goal.waypoints]]
+t_s = 6.0
+q = [2.0, 0.0, 1.0]
+
+[orientation]
+reference_deg = 0.0
+agent = "uav1"
+
+[[obstacles]]
+id = "o1"
+kind = "sphere"
+centre = [0.8, 0.9, 1.0]
+radius = 0.25
+[[obstacles]]
+id = "o2"
+kind = "sphere"
+centre = [0.5, -0.8, 1.0]
+radius = 0.15
+interpolate = false
+[[obstacles.waypoints]]
+t_s = 5.0
+centre = [1.2, 0.7, 1.0]
+[[obstacles]]
+id = "w1"
+kind = "wall"
+point = [0.0, -1.2, 1.0]
+normal = [0.0, 1.0, 0.0]
+"#;
+    let shape = r#"
+[formation]
+kind = "shape"
+[formation.points]
+uav1 = [0.0, 0.0, 0.0]
+uav2 = [0.5, 0.0, 0.0]
+uav3 = [0.25, 0.433, 0.0]
+"#;
+    let text = if with_extras {
+        format!("{uavs}{extras}")
     } else {
-        r#"{"scenario": {"name": "bare"}, "gains": {"uav": {"d": 0.5}}, "goal": null,
-            "orientation": null, "obstacles": [], "ugv": null,
-            "formation": {"kind": "shape", "points": {"uav1": [0.0, 0.0, 0.0],
-                          "uav2": [0.5, 0.0, 0.0], "uav3": [0.25, 0.433, 0.0]}}}"#
+        format!("{uavs}{shape}")
     };
-    std::fs::write(dir.join("resolved.json"), resolved).unwrap();
+    Scenario::from_toml_str(&text, "synthetic.toml").expect("the synthetic scenario is valid")
+}
+
+fn record(q: Vec3, p: Vec3, neighbours: &[&str], correction: f64) -> AgentRecord {
+    AgentRecord {
+        q,
+        p,
+        mq: q,
+        mp: p,
+        terms: Terms::default(),
+        u: Vec3::zeros(),
+        world_velocity: p,
+        neighbours: neighbours.iter().map(|n| Arc::from(*n)).collect(),
+        safe: Vec3::new(correction, 0.0, 0.0),
+        infeasible: false,
+    }
+}
+
+/// Writes a run folder with the product's writer: three UAVs closing into a
+/// triangle while the formation turns and drifts towards the goal, and with
+/// extras a UGV trailing their centroid; `correction` is the safety
+/// filter's (m/s, along x) at every tick.
+fn synthetic_run(dir: &Path, with_extras: bool, correction: f64) {
+    let scenario = synthetic_scenario(with_extras);
+    let ids = ["uav1", "uav2", "uav3"];
+    let ticks = (0..scenario.ticks())
+        .map(|k| {
+            let t = scenario.time_of(k);
+            let shrink = 1.0 + (-t / 3.0).exp();
+            let turn = 1.5 * (-t / 4.0).exp();
+            let drift = 0.1 * t;
+            let mut agents = Vec::new();
+            let mut centroid = Vec3::zeros();
+            for (n, id) in ids.iter().enumerate() {
+                let a = turn + n as f64 * 2.0 * std::f64::consts::PI / 3.0;
+                let r = 0.2887 * shrink;
+                let q = Vec3::new(drift + r * a.cos(), r * a.sin(), 1.0);
+                centroid += q / 3.0;
+                let others: Vec<&str> = ids.into_iter().filter(|o| o != id).collect();
+                agents.push(record(q, Vec3::new(0.1, 0.0, 0.0), &others, correction));
+            }
+            let mut clusters = Vec::new();
+            if with_extras {
+                let q = Vec3::new(
+                    centroid.x - 0.5 - 0.3 * (-t).exp(),
+                    centroid.y + 0.05 * (t * 3.0).sin(),
+                    0.0,
+                );
+                agents.push(record(
+                    q,
+                    Vec3::new(0.1, 0.0, 0.0),
+                    &["cluster-ugv1"],
+                    correction,
+                ));
+                clusters.push(ClusterRecord {
+                    ugv: 3,
+                    centre: Some(centroid),
+                    members: vec![0, 1, 2],
+                });
+            }
+            TickRecord {
+                tick: k,
+                t,
+                agents,
+                goal: scenario.goal().map(|g| g.at_tick(k).1),
+                obstacles: scenario
+                    .obstacles()
+                    .iter()
+                    .map(|o| o.geometry_at(k, t))
+                    .collect(),
+                clusters,
+                cluster_update: None,
+            }
+        })
+        .collect();
+    let run = Run {
+        agents: scenario
+            .agents()
+            .iter()
+            .map(|a| AgentInfo {
+                id: a.id.clone(),
+                kind: a.kind,
+            })
+            .collect(),
+        dt_s: scenario.dt_s(),
+        ticks,
+        events: Vec::new(),
+    };
+    let metrics = compute(&scenario, &run);
+    write_run(dir, &scenario, &run, &metrics).expect("the run folder is written");
 }
 
 // ---------------------------------------------------------------------------
@@ -409,7 +501,7 @@ fn names(paths: &[PathBuf]) -> Vec<String> {
 #[test]
 fn a_full_run_folder_gets_every_plot_valid_and_inked() {
     let dir = tempfile::tempdir().unwrap();
-    synthetic_run(dir.path(), true);
+    synthetic_run(dir.path(), true, 0.0);
     let written = report::render(dir.path()).expect("render succeeds");
     assert_eq!(
         names(&written),
@@ -419,7 +511,8 @@ fn a_full_run_folder_gets_every_plot_valid_and_inked() {
             GOAL_ERROR_PNG,
             ORIENTATION_PNG,
             OBSTACLES_PNG,
-            UGV_CLUSTER_PNG
+            UGV_CLUSTER_PNG,
+            SAFETY_PNG
         ]
     );
     for path in &written {
@@ -455,31 +548,12 @@ fn a_full_run_folder_gets_every_plot_valid_and_inked() {
     );
 }
 
-/// A run whose trajectory has the filter's `safe_*` columns gets the safety
-/// plot, with the closest pair, the separation line and the correction.
+/// A run gets the safety plot, with the closest pair, the separation line
+/// and the filter's correction.
 #[test]
-fn a_run_with_the_filter_columns_gets_the_safety_plot() {
+fn a_run_with_the_filter_gets_the_safety_plot() {
     let dir = tempfile::tempdir().unwrap();
-    synthetic_run(dir.path(), false);
-    let file = dir.path().join("trajectory.csv");
-    let text = std::fs::read_to_string(&file).unwrap();
-    let mut out = String::new();
-    for (n, line) in text.lines().enumerate() {
-        let (head, neighbours) = line.rsplit_once(',').unwrap();
-        let safe = if n == 0 {
-            "safe_x,safe_y,safe_z"
-        } else {
-            "0.05,0,0"
-        };
-        writeln!(out, "{head},{safe},{neighbours}").unwrap();
-    }
-    std::fs::write(&file, out).unwrap();
-    std::fs::write(
-        dir.path().join("resolved.json"),
-        r#"{"safety": {"uav": {"enabled": true, "separation_m": 0.15},
-                       "ugv": {"enabled": true, "separation_m": 0.15}}}"#,
-    )
-    .unwrap();
+    synthetic_run(dir.path(), false, 0.05);
     let written = report::render(dir.path()).expect("render succeeds");
     assert_eq!(names(&written), [PATHS_PNG, DISTANCES_PNG, SAFETY_PNG]);
     let img = read_png(&written[2]);
@@ -495,12 +569,38 @@ fn a_run_with_the_filter_columns_gets_the_safety_plot() {
     }
 }
 
+/// A folder written before the safety filter (no `safe_*` columns) still
+/// reads, and gets every plot but the safety one.
+#[test]
+fn a_folder_without_the_filter_columns_gets_no_safety_plot() {
+    let dir = tempfile::tempdir().unwrap();
+    synthetic_run(dir.path(), false, 0.0);
+    let file = dir.path().join("trajectory.csv");
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut out = String::new();
+    for line in text.lines() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let n = fields.len();
+        // safe_x, safe_y, safe_z are the three before `neighbours`.
+        let kept: Vec<&str> = fields[..n - 4]
+            .iter()
+            .chain(&fields[n - 1..])
+            .copied()
+            .collect();
+        writeln!(out, "{}", kept.join(",")).unwrap();
+    }
+    assert!(!out.contains("safe_"));
+    std::fs::write(&file, out).unwrap();
+    let written = report::render(dir.path()).expect("render succeeds");
+    assert_eq!(names(&written), [PATHS_PNG, DISTANCES_PNG]);
+}
+
 #[test]
 fn a_bare_run_gets_only_the_plots_that_apply() {
     let dir = tempfile::tempdir().unwrap();
-    synthetic_run(dir.path(), false);
+    synthetic_run(dir.path(), false, 0.0);
     let written = report::render(dir.path()).expect("render succeeds");
-    assert_eq!(names(&written), [PATHS_PNG, DISTANCES_PNG]);
+    assert_eq!(names(&written), [PATHS_PNG, DISTANCES_PNG, SAFETY_PNG]);
     for path in &written {
         let (var, _) = ink(&read_png(path));
         assert!(var > 100.0, "{}: grey variance {var:.1}", path.display());
@@ -510,7 +610,7 @@ fn a_bare_run_gets_only_the_plots_that_apply() {
 #[test]
 fn rendering_twice_gives_identical_files() {
     let dir = tempfile::tempdir().unwrap();
-    synthetic_run(dir.path(), true);
+    synthetic_run(dir.path(), true, 0.0);
     let first: Vec<Vec<u8>> = report::render(dir.path())
         .unwrap()
         .iter()
@@ -534,7 +634,7 @@ fn a_missing_trajectory_is_an_error_naming_the_file() {
 #[test]
 fn a_malformed_number_is_an_error_naming_the_column_and_line() {
     let dir = tempfile::tempdir().unwrap();
-    synthetic_run(dir.path(), false);
+    synthetic_run(dir.path(), false, 0.0);
     let path = dir.path().join("trajectory.csv");
     let text = std::fs::read_to_string(&path).unwrap();
     let broken = text.replacen(",uav2,uav,", ",uav2,uav,oops", 1);

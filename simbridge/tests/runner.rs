@@ -8,7 +8,7 @@ use std::path::Path;
 use flockmesh_agent::law::{Formation, Neighbour};
 use flockmesh_agent::step::{Controller, ControllerState, Limits, RobotKind, StepInput};
 use flockmesh_simbridge::model::UavModel;
-use flockmesh_simbridge::output::files;
+use flockmesh_simbridge::run_folder::files;
 use flockmesh_simbridge::runner::{run_pure, simulate, EventKind, RunOptions, TickRecord};
 use flockmesh_simbridge::scenario::{ObstacleGeometry, Scenario};
 use nalgebra::Vector3;

@@ -393,67 +393,14 @@ pub fn router_endpoint(run_dir: &Path, timeout: Duration) -> Result<String> {
     })
 }
 
-/// One row of `trajectory.csv` (the columns the mesh tests read).
-#[derive(Debug, Clone, PartialEq)]
-pub struct TrajRow {
-    /// Tick.
-    pub tick: u64,
-    /// Simulated time, seconds.
-    pub t: f64,
-    /// Agent id.
-    pub id: String,
-    /// True position.
-    pub q: [f64; 3],
-    /// Obstacle term.
-    pub beta: [f64; 3],
-    /// Navigation term.
-    pub gamma: [f64; 3],
-    /// Neighbours used (the `;`-separated column).
-    pub neighbours: Vec<String>,
-}
+/// One line of `events.jsonl`.
+pub use flockmesh_simbridge::record::{Event, EventKind};
+/// One row of `trajectory.csv`, as the run folder's reader gives it.
+pub use flockmesh_simbridge::run_folder::TrajectoryRow as TrajRow;
 
-/// Reads `trajectory.csv`.
+/// Reads `trajectory.csv` with the run folder's reader.
 pub fn read_trajectory(path: &Path) -> Result<Vec<TrajRow>> {
-    let mut reader =
-        csv::Reader::from_path(path).with_context(|| format!("opening {}", path.display()))?;
-    let headers = reader.headers()?.clone();
-    let col = |name: &str| -> Result<usize> {
-        headers
-            .iter()
-            .position(|h| h == name)
-            .with_context(|| format!("{}: no column {name:?}", path.display()))
-    };
-    let (tick, t, id, nb) = (col("tick")?, col("t")?, col("id")?, col("neighbours")?);
-    let q = [col("x")?, col("y")?, col("z")?];
-    let beta = [col("beta_x")?, col("beta_y")?, col("beta_z")?];
-    let gamma = [col("gamma_x")?, col("gamma_y")?, col("gamma_z")?];
-    let mut rows = Vec::new();
-    for (line, record) in reader.records().enumerate() {
-        let r = record?;
-        let num = |i: usize| -> Result<f64> {
-            r.get(i)
-                .unwrap_or("")
-                .parse::<f64>()
-                .with_context(|| format!("{} row {}: column {i}", path.display(), line + 1))
-        };
-        let vec = |c: [usize; 3]| -> Result<[f64; 3]> { Ok([num(c[0])?, num(c[1])?, num(c[2])?]) };
-        rows.push(TrajRow {
-            tick: r.get(tick).unwrap_or("").parse().context("tick column")?,
-            t: num(t)?,
-            id: r.get(id).unwrap_or("").to_string(),
-            q: vec(q)?,
-            beta: vec(beta)?,
-            gamma: vec(gamma)?,
-            neighbours: r
-                .get(nb)
-                .unwrap_or("")
-                .split(';')
-                .filter(|s| !s.is_empty())
-                .map(str::to_string)
-                .collect(),
-        });
-    }
-    Ok(rows)
+    Ok(flockmesh_simbridge::run_folder::read_trajectory(path)?)
 }
 
 /// The largest `| |q_i - q_j| - d |` over the pairs of `ids` at the last
@@ -464,7 +411,7 @@ pub fn lattice_error(rows: &[TrajRow], ids: &[&str], d: f64) -> Result<f64> {
         .map(|r| r.tick)
         .max()
         .context("empty trajectory")?;
-    let pos = |id: &str| -> Result<[f64; 3]> {
+    let pos = |id: &str| -> Result<flockmesh_simbridge::scenario::Vec3> {
         rows.iter()
             .find(|r| r.tick == last && r.id == id)
             .map(|r| r.q)
@@ -473,22 +420,18 @@ pub fn lattice_error(rows: &[TrajRow], ids: &[&str], d: f64) -> Result<f64> {
     let mut worst: f64 = 0.0;
     for (i, a) in ids.iter().enumerate() {
         for b in &ids[i + 1..] {
-            let (p, q) = (pos(a)?, pos(b)?);
-            let dist =
-                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            let dist = (pos(a)? - pos(b)?).norm();
             worst = worst.max((dist - d).abs());
         }
     }
     Ok(worst)
 }
 
-/// The lines of `events.jsonl` in a run folder (empty if it is missing).
-pub fn read_events(run_dir: &Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(run_dir.join("events.jsonl"))
-        .unwrap_or_default()
-        .lines()
-        .filter_map(|l| serde_json::from_str(l).ok())
-        .collect()
+/// The events of a run folder, read with the run folder's reader (an
+/// error if `events.jsonl` is missing or any line is malformed).
+pub fn read_events(run_dir: &Path) -> Result<Vec<Event>> {
+    let path = run_dir.join(flockmesh_simbridge::run_folder::files::EVENTS);
+    Ok(flockmesh_simbridge::run_folder::read_events(&path)?)
 }
 
 /// Spacing of the UAV lattice in [`mesh_scenario`].

@@ -12,7 +12,7 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use flockmesh_tests::{launch, read_events, workspace_root, write_file};
+use flockmesh_tests::{launch, read_events, workspace_root, write_file, EventKind};
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
 
@@ -80,26 +80,23 @@ impl Ev {
 }
 
 fn events_of(run: &Path) -> Vec<Ev> {
-    let s = |v: &serde_json::Value, k: &str| v[k].as_str().unwrap_or_default().to_string();
     read_events(run)
-        .iter()
+        .unwrap()
+        .into_iter()
         .filter_map(|e| {
-            let t = e["t"].as_f64()?;
-            Some(match e["kind"].as_str()? {
-                "ugv_assignment" => Ev::Follows {
+            let t = e.t;
+            Some(match e.kind {
+                EventKind::UgvAssignment { ugv, term, leader } => Ev::Follows {
                     t,
-                    ugv: s(e, "ugv"),
-                    epoch: Epoch {
-                        term: e["term"].as_u64()?,
-                        leader: s(e, "leader"),
-                    },
+                    ugv,
+                    epoch: Epoch { term, leader },
                 },
-                "agent_left" => Ev::Left { t, id: s(e, "id") },
-                "agent_joined" => Ev::Joined { t, id: s(e, "id") },
-                "fault" => Ev::Fault {
+                EventKind::AgentLeft { id } => Ev::Left { t, id },
+                EventKind::AgentJoined { id } => Ev::Joined { t, id },
+                EventKind::Fault { fault, agent, .. } => Ev::Fault {
                     t,
-                    fault: s(e, "fault"),
-                    agent: s(e, "agent"),
+                    fault,
+                    agent: agent.unwrap_or_default(),
                 },
                 _ => return None,
             })
@@ -164,25 +161,32 @@ fn the_election_shows_in_the_events_and_the_lockstep_run_equals_pure() {
         assert!(a.lines().count() > 100, "{file} too short");
         assert!(a == b, "{file}: the mesh run differs from the pure run");
     }
-    let events = read_events(&mesh);
-    let first: Vec<&serde_json::Value> = events
+    let events = read_events(&mesh).unwrap();
+    let first: Vec<(u64, &EventKind)> = events
         .iter()
-        .filter(|e| e["kind"] == "coordinator")
+        .filter(|e| matches!(e.kind, EventKind::Coordinator { .. }))
+        .map(|e| (e.tick, &e.kind))
         .collect();
     assert_eq!(
-        first.len(),
-        1,
-        "one election in a fault-free run: {first:?}"
+        first,
+        [(
+            0,
+            &EventKind::Coordinator {
+                leader: "ugv1".into(),
+                term: 1
+            }
+        )],
+        "one election in a fault-free run, ugv1's at tick 0"
     );
-    assert_eq!(first[0]["leader"], "ugv1");
-    assert_eq!(first[0]["term"], 1);
-    assert_eq!(first[0]["tick"], 0);
     for ugv in ugvs(3) {
         assert!(
-            events.iter().any(|e| e["kind"] == "ugv_assignment"
-                && e["ugv"] == ugv.as_str()
-                && e["term"] == 1
-                && e["tick"] == 0),
+            events.iter().any(|e| e.tick == 0
+                && e.kind
+                    == EventKind::UgvAssignment {
+                        ugv: ugv.clone(),
+                        term: 1,
+                        leader: "ugv1".into()
+                    }),
             "{ugv} does not follow term 1 from tick 0"
         );
     }

@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use flockmesh_tests::starve::Starvation;
-use flockmesh_tests::{launch, mesh_scenario, read_events, write_file, Process};
+use flockmesh_tests::{launch, mesh_scenario, read_events, write_file, EventKind, Process};
 
 /// Longest a (starved) run of these tests may take.
 const RUN_TIMEOUT: Duration = Duration::from_secs(400);
@@ -113,12 +113,16 @@ fn faults_land_on_their_ticks_whatever_the_load() {
         );
     }
     // Every roster change on its fault's tick (dt 0.02 s).
-    let events = read_events(&plain);
+    let events = read_events(&plain).unwrap();
     let at = |kind: &str, id: &str| -> Vec<u64> {
         events
             .iter()
-            .filter(|e| e["kind"] == kind && e["id"] == id)
-            .filter_map(|e| e["tick"].as_u64())
+            .filter(|e| match &e.kind {
+                EventKind::AgentLeft { id: who } => kind == "agent_left" && who == id,
+                EventKind::AgentJoined { id: who } => kind == "agent_joined" && who == id,
+                _ => false,
+            })
+            .map(|e| e.tick)
             .collect()
     };
     assert_eq!(at("agent_left", "uav2"), vec![30], "{events:?}");

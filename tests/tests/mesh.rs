@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use flockmesh_tests::{
-    lattice_error, launch, mesh_scenario, read_events, read_trajectory, write_file, Process,
-    TrajRow, MESH_D,
+    lattice_error, launch, mesh_scenario, read_events, read_trajectory, write_file, EventKind,
+    Process, TrajRow, MESH_D,
 };
 
 /// Longest a lockstep run of these tests may take.
@@ -145,15 +145,18 @@ mod faults {
         let err = lattice_error(&rows, &["uav1", "uav2", "uav3"], MESH_D).unwrap();
         assert!(err < 0.05, "the three left are {err} m off the lattice");
 
-        let events = read_events(&run);
-        let kinds: Vec<String> = events
+        let events = read_events(&run).unwrap();
+        let at_3s: Vec<&EventKind> = events
             .iter()
-            .filter(|e| e["t"].as_f64().is_some_and(|t| (t - 3.0).abs() < 1e-9))
-            .map(|e| e["kind"].as_str().unwrap_or_default().to_string())
+            .filter(|e| (e.t - 3.0).abs() < 1e-9)
+            .map(|e| &e.kind)
             .collect();
         assert!(
-            kinds.contains(&"fault".to_string()) && kinds.contains(&"agent_left".to_string()),
-            "events at t = 3 s: {kinds:?}"
+            at_3s.iter().any(|k| matches!(k, EventKind::Fault { .. }))
+                && at_3s
+                    .iter()
+                    .any(|k| matches!(k, EventKind::AgentLeft { .. })),
+            "events at t = 3 s: {at_3s:?}"
         );
     }
 
@@ -215,7 +218,7 @@ mod faults {
         .unwrap();
         let run = run_to_end(dir.path(), &scenario, "lockstep", "run");
         let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
-        let nonzero = |v: [f64; 3]| v.iter().any(|x| *x != 0.0);
+        let nonzero = |v: flockmesh_simbridge::scenario::Vec3| v.iter().any(|x| *x != 0.0);
 
         let before: Vec<&TrajRow> = rows_of(&rows, "uav2")
             .filter(|r| r.t >= 1.0 && r.t < 2.0)
@@ -223,19 +226,23 @@ mod faults {
         assert!(!before.is_empty());
         for r in &before {
             assert!(
-                nonzero(r.gamma) && nonzero(r.beta),
+                nonzero(r.terms.gamma) && nonzero(r.terms.beta),
                 "premise: uav2 at t = {} before the kill: gamma {:?} beta {:?}",
                 r.t,
-                r.gamma,
-                r.beta
+                r.terms.gamma,
+                r.terms.beta
             );
         }
 
         let after: Vec<&TrajRow> = rows_of(&rows, "uav2").filter(|r| r.t >= 4.0).collect();
         assert!(!after.is_empty(), "no rows of uav2 after the restart");
         for r in &after {
-            assert!(nonzero(r.gamma), "uav2 has no goal at t = {}", r.t);
-            assert!(nonzero(r.beta), "uav2 has no obstacles at t = {}", r.t);
+            assert!(nonzero(r.terms.gamma), "uav2 has no goal at t = {}", r.t);
+            assert!(
+                nonzero(r.terms.beta),
+                "uav2 has no obstacles at t = {}",
+                r.t
+            );
             assert!(
                 !r.neighbours.is_empty(),
                 "uav2 has no neighbours at t = {}",
@@ -250,9 +257,11 @@ mod faults {
                 last.neighbours
             );
         }
-        let events = read_events(&run);
+        let events = read_events(&run).unwrap();
         assert!(
-            events.iter().any(|e| e.to_string().contains("restart")),
+            events
+                .iter()
+                .any(|e| matches!(&e.kind, EventKind::Fault { fault, .. } if fault == "restart")),
             "events.jsonl records no restart: {events:?}"
         );
     }

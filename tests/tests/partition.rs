@@ -14,7 +14,9 @@ use std::process::Command;
 use std::time::Duration;
 
 use flockmesh_tests::netns::{unavailable, Hosts};
-use flockmesh_tests::{bin, launch_external, read_events, workspace_root, write_file, Process};
+use flockmesh_tests::{
+    bin, launch_external, read_events, workspace_root, write_file, Event, EventKind, Process,
+};
 
 /// Failover bound after the heal (s), as for kills and pauses.
 const HEAL_BOUND_S: f64 = 2.0;
@@ -115,17 +117,25 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     assert!(status.success(), "{status}\n{}", sim.logs());
     drop(agents);
 
-    let events = read_events(&run);
-    let kind = |e: &serde_json::Value, k: &str| e["kind"] == k;
-    let t = |e: &serde_json::Value| e["t"].as_f64().unwrap_or(0.0);
+    let events = read_events(&run).unwrap();
+    let t = |e: &Event| e.t;
+    // The UGV, term and leader of a `ugv_assignment` event.
+    let assignment = |e: &Event| match &e.kind {
+        EventKind::UgvAssignment { ugv, term, leader } => {
+            Some((ugv.clone(), *term, leader.clone()))
+        }
+        _ => None,
+    };
+    let leaves = |e: &Event, who: &str| matches!(&e.kind, EventKind::AgentLeft { id } if id == who);
+    let joins =
+        |e: &Event, who: &str| matches!(&e.kind, EventKind::AgentJoined { id } if id == who);
     // Per UGV, epochs only grow.
     let mut last: BTreeMap<String, (u64, String)> = BTreeMap::new();
-    for e in events.iter().filter(|e| kind(e, "ugv_assignment")) {
-        let ugv = e["ugv"].as_str().unwrap().to_string();
-        let now = (
-            e["term"].as_u64().unwrap(),
-            e["leader"].as_str().unwrap().to_string(),
-        );
+    for e in &events {
+        let Some((ugv, term, leader)) = assignment(e) else {
+            continue;
+        };
+        let now = (term, leader);
         if let Some(prev) = last.get(&ugv) {
             assert!(
                 now.0 > prev.0 || (now.0 == prev.0 && now.1 < prev.1),
@@ -142,40 +152,42 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     let mut follows: BTreeMap<String, (u64, String)> = BTreeMap::new();
     let mut heals = Vec::new();
     for cycle in 1..=cycles {
-        let find = |from: usize, what: &dyn Fn(&serde_json::Value) -> bool| {
+        let find = |from: usize, what: &dyn Fn(&Event) -> bool| {
             events[from..]
                 .iter()
                 .position(what)
                 .map(|i| from + i)
                 .unwrap_or_else(|| panic!("cycle {cycle}: event missing after #{from}: {events:?}"))
         };
-        let left = find(from, &|e| kind(e, "agent_left") && e["id"] == "ugv1");
-        let take = find(left, &|e| kind(e, "coordinator") && e["leader"] == "ugv2");
+        let left = find(from, &|e| leaves(e, "ugv1"));
+        let take = find(
+            left,
+            &|e| matches!(&e.kind, EventKind::Coordinator { leader, .. } if leader == "ugv2"),
+        );
         let took_s = t(&events[take]) - t(&events[left]);
         assert!(
             took_s <= HEAL_BOUND_S,
             "cycle {cycle}: takeover after {took_s} s"
         );
-        let takeover_term = events[take]["term"].as_u64().unwrap();
-        let joined = find(take, &|e| kind(e, "agent_joined") && e["id"] == "ugv1");
+        let EventKind::Coordinator {
+            term: takeover_term,
+            ..
+        } = events[take].kind
+        else {
+            unreachable!("found as a coordinator event")
+        };
+        let joined = find(take, &|e| joins(e, "ugv1"));
         let t_join = t(&events[joined]);
         let next_cut = events[joined..]
             .iter()
-            .position(|e| kind(e, "agent_left") && e["id"] == "ugv1")
+            .position(|e| leaves(e, "ugv1"))
             .map_or(events.len(), |i| joined + i);
         let mut settled_at = None;
         for e in &events[from..next_cut] {
-            if !kind(e, "ugv_assignment") {
+            let Some((ugv, term, leader)) = assignment(e) else {
                 continue;
-            }
-            let ugv = e["ugv"].as_str().unwrap().to_string();
-            follows.insert(
-                ugv,
-                (
-                    e["term"].as_u64().unwrap(),
-                    e["leader"].as_str().unwrap().to_string(),
-                ),
-            );
+            };
+            follows.insert(ugv, (term, leader));
             if t(e) < t_join {
                 continue;
             }

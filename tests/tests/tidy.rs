@@ -55,6 +55,8 @@ const PURE: &[&str] = &[
     "simbridge/src/model",
     "simbridge/src/metrics.rs",
     "simbridge/src/runner/sim.rs",
+    "simbridge/src/mesh/roster.rs",
+    "simbridge/src/run_folder",
 ];
 
 #[test]
@@ -121,10 +123,8 @@ const CEILINGS: &[(&str, usize)] = &[
     ("simbridge/src/runner/sim.rs", 933),
     ("simbridge/src/metrics.rs", 739),
     ("simbridge/src/scenario/mod.rs", 725),
-    ("agent/src/config.rs", 709),
     ("simbridge/src/bench.rs", 689),
     ("coordinator/src/clustering/mod.rs", 686),
-    ("tests/src/lib.rs", 641),
     ("agent/src/law/terms.rs", 619),
 ];
 

@@ -12,13 +12,12 @@
 //! the CLI, the tests and any tool get the same numbers; [`render_table`]
 //! turns it into text.
 
+use crate::config::RawLimits;
 use crate::law::{
     Formation, Gains, GainsConfig, Goal, LawError, LawReport, LawState, Neighbour, NeighbourReport,
     Obstacle, OrientationRef, OrientationReport, ParamError, Vec3,
 };
-use crate::step::{
-    Command, Controller, ControllerState, Geofence, Limits, RobotKind, StepInput, StepOutput,
-};
+use crate::step::{Command, Controller, ControllerState, RobotKind, StepInput, StepOutput};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -67,7 +66,7 @@ pub struct Snapshot {
     pub gains: GainsConfig,
     /// Output limits; none when absent.
     #[serde(default)]
-    pub limits: LimitsSpec,
+    pub limits: RawLimits,
     /// Controller state from the previous step; zero when absent.
     #[serde(default)]
     pub state: StateSpec,
@@ -188,31 +187,6 @@ pub enum FormationSpec {
         /// Ids in vertex order.
         ids: Vec<String>,
     },
-}
-
-/// Output limits.
-#[derive(Clone, Debug, Default, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct LimitsSpec {
-    /// Maximum speed (m/s).
-    #[serde(default)]
-    pub max_speed: Option<f64>,
-    /// Maximum acceleration (m/s², UAV).
-    #[serde(default)]
-    pub max_accel: Option<f64>,
-    /// Box `{ min = [..], max = [..] }`.
-    #[serde(default)]
-    pub geofence: Option<GeofenceSpec>,
-}
-
-/// A geofence box.
-#[derive(Clone, Debug, Deserialize, Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct GeofenceSpec {
-    /// Lower corner (m).
-    pub min: Triple,
-    /// Upper corner (m).
-    pub max: Triple,
 }
 
 /// Controller state carried from the previous step.
@@ -356,14 +330,7 @@ pub fn prepare(snapshot: &Snapshot) -> Result<Prepared, ExplainError> {
         FormationSpec::Pentagon { d, ids } => Formation::pentagon(*d, ids),
     }
     .map_err(ExplainError::Law)?;
-    let limits = Limits {
-        max_speed: snapshot.limits.max_speed,
-        max_accel: snapshot.limits.max_accel,
-        geofence: snapshot.limits.geofence.as_ref().map(|g| Geofence {
-            min: vec3(&g.min),
-            max: vec3(&g.max),
-        }),
-    };
+    let limits = snapshot.limits.limits();
     let state = ControllerState {
         law: LawState {
             integral: vec3(&snapshot.state.integral),

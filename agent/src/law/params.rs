@@ -109,7 +109,7 @@ pub struct GainsConfig {
 ///
 /// Build it with [`GainsConfig::resolve`]; the fields are public for
 /// reading, and [`Gains::validate`] re-checks a hand-edited value.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Gains {
     /// The law.
     pub law: Law,

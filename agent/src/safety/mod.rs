@@ -104,7 +104,7 @@ pub struct SafetyConfig {
 }
 
 /// The validated filter settings.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct SafetyParams {
     /// On or off.
     pub enabled: bool,

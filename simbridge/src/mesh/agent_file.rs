@@ -11,9 +11,7 @@
 
 use std::path::{Path, PathBuf};
 
-use flockmesh_agent::config::{
-    DriverKind, RawAgentConfig, RawCoordinator, RawFormation, RawGeofence, RawLimits, RawUgv,
-};
+use flockmesh_agent::config::{DriverKind, RawAgentConfig, RawCoordinator, RawFormation, RawUgv};
 use flockmesh_agent::law::{Gains, GainsConfig};
 
 pub use flockmesh_agent::config::Timing;
@@ -130,14 +128,7 @@ pub fn render(
         stop_after_s: Some(timeouts.stop_after_s),
         gains: explicit_gains(scenario.gains(agent.kind)),
         formation,
-        limits: RawLimits {
-            max_speed: limits.max_speed,
-            max_accel: limits.max_accel,
-            geofence: limits.geofence.map(|(min, max)| RawGeofence {
-                min: arr(&min),
-                max: arr(&max),
-            }),
-        },
+        limits: limits.clone(),
         ugv: match (agent.kind, scenario.ugv()) {
             (AgentKind::Ugv, Some(u)) => Some(RawUgv {
                 d_ugv: u.d_ugv,

@@ -31,6 +31,7 @@ mod bridge;
 pub mod children;
 mod faults;
 mod options;
+pub mod roster;
 mod tick;
 pub mod timing;
 pub mod watch;
@@ -38,6 +39,7 @@ pub mod watch;
 use bridge::Bridge;
 use faults::Faults;
 pub use options::{default_agent_binary, free_port, Agents, MeshMode, MeshOptions};
+use roster::Roster;
 use tick::{
     collect_tick, handle_between_ticks, ordered_outputs, output_of, rejoin, yaw_of, Rejoin,
     TickWait,
@@ -346,7 +348,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     let mut bridge = Bridge::new(&session, &keys, scenario)?;
     let mut sim = Simulation::new(scenario)?;
     let mut recorder = Recorder::create(scenario, &options.run, &sim, started)?;
-    let mut roster: BTreeSet<String> = expected.clone();
+    let mut roster = Roster::new(expected);
     let mut faults = Faults::new(scenario);
     let dt = Duration::from_secs_f64(scenario.dt_s());
     let mut interval = tokio::time::interval(dt);
@@ -371,31 +373,31 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
             // waited for and rejoins at the fault's tick.
             let lockstep = options.mode == MeshMode::Lockstep;
             for id in fired.gone(lockstep) {
-                handle_between_ticks(Inbound::Alive(id, false), &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+                handle_between_ticks(Inbound::Alive(id, false), &mut roster, &mut sim, &mut latest, &mut latest_tel);
             }
             // Roster changes since the last tick (alive tokens).
             while let Ok(msg) = rx.try_recv() {
-                handle_between_ticks(msg, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+                handle_between_ticks(msg, &mut roster, &mut sim, &mut latest, &mut latest_tel);
             }
             if lockstep {
                 // A resumed agent whose token never went is back at once.
                 for id in &fired.resumed {
                     if bridge.token_alive(id).await? {
-                        handle_between_ticks(Inbound::Alive(id.clone(), true), &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel);
+                        handle_between_ticks(Inbound::Alive(id.clone(), true), &mut roster, &mut sim, &mut latest, &mut latest_tel);
                     }
                 }
                 for id in fired.restarted.iter().chain(&fired.resumed) {
                     let wait = Rejoin { tick, timeout: options.ready_timeout, log: children.log_of(id).map(Path::to_path_buf) };
-                    rejoin(&mut rx, id, wait, &mut roster, &expected, &mut sim).await?;
+                    rejoin(&mut rx, id, wait, &mut roster, &mut sim).await?;
                 }
             }
             let plan = sim.begin_tick()?;
             bridge.publish_tick(&sim, &plan, options.mode).await?;
             let outputs = match options.mode {
                 MeshMode::Lockstep => {
-                    bridge.publish_clock(&plan, &roster).await?;
+                    bridge.publish_clock(&plan, roster.members()).await?;
                     let outputs = tokio::select! {
-                        r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout, children: &children }, &mut roster, &mut sim, &expected, &mut coord_watch) => r?,
+                        r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout, children: &children }, &mut roster, &mut sim, &mut coord_watch) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),
                     };
                     ordered_outputs(scenario, outputs)
@@ -420,7 +422,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                                 latest.insert(id, out);
                             }
                             Inbound::Pose(..) => {}
-                            other => handle_between_ticks(other, &mut roster, &expected, &mut sim, &mut latest, &mut latest_tel),
+                            other => handle_between_ticks(other, &mut roster, &mut sim, &mut latest, &mut latest_tel),
                         }
                     }
                     ordered_outputs(scenario, latest.clone())

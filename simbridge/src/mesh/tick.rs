@@ -5,25 +5,26 @@
 
 use super::*;
 
+/// A roster change between ticks: recorded as an event; an agent that
+/// left takes its last command and telemetry with it.
 pub(super) fn handle_between_ticks(
     msg: Inbound,
-    roster: &mut BTreeSet<String>,
-    expected: &BTreeSet<String>,
+    roster: &mut Roster,
     sim: &mut Simulation,
     latest: &mut BTreeMap<String, AgentOutput>,
     latest_tel: &mut BTreeMap<String, Telemetry>,
 ) {
     match msg {
         Inbound::Alive(id, true) => {
-            if expected.contains(&id) && roster.insert(id.clone()) {
-                sim.push_external_event(EventKind::AgentJoined { id });
+            if let Some(e) = roster.join(&id) {
+                sim.push_external_event(e);
             }
         }
         Inbound::Alive(id, false) => {
-            if roster.remove(&id) {
+            if let Some(e) = roster.leave(&id) {
                 latest.remove(&id);
                 latest_tel.remove(&id);
-                sim.push_external_event(EventKind::AgentLeft { id });
+                sim.push_external_event(e);
             }
         }
         Inbound::Cmd(..) | Inbound::Telemetry(..) | Inbound::Pose(..) => {}
@@ -43,8 +44,7 @@ pub(super) async fn rejoin(
     rx: &mut mpsc::UnboundedReceiver<Inbound>,
     agent: &str,
     wait: Rejoin,
-    roster: &mut BTreeSet<String>,
-    expected: &BTreeSet<String>,
+    roster: &mut Roster,
     sim: &mut Simulation<'_>,
 ) -> Result<()> {
     let (mut none, mut none_tel) = (BTreeMap::new(), BTreeMap::new());
@@ -64,7 +64,7 @@ pub(super) async fn rejoin(
         };
         match msg {
             None => bail!("the Zenoh session closed"),
-            Some(m) => handle_between_ticks(m, roster, expected, sim, &mut none, &mut none_tel),
+            Some(m) => handle_between_ticks(m, roster, sim, &mut none, &mut none_tel),
         }
     }
     Ok(())
@@ -149,9 +149,8 @@ pub(super) struct TickWait<'a> {
 pub(super) async fn collect_tick(
     rx: &mut mpsc::UnboundedReceiver<Inbound>,
     wait: TickWait<'_>,
-    roster: &mut BTreeSet<String>,
+    roster: &mut Roster,
     sim: &mut Simulation<'_>,
-    expected: &BTreeSet<String>,
     coord_watch: &mut watch::CoordWatch,
 ) -> Result<BTreeMap<String, AgentOutput>> {
     let TickWait {
@@ -160,11 +159,10 @@ pub(super) async fn collect_tick(
         timeout,
         children,
     } = wait;
-    let mut waiting: BTreeSet<String> = roster.clone();
-    let mut no_pose: BTreeSet<String> = roster.clone();
+    let mut waiting: BTreeSet<String> = roster.members().clone();
+    let mut no_pose: BTreeSet<String> = roster.members().clone();
     let mut telemetry: BTreeMap<String, Telemetry> = BTreeMap::new();
     let mut outputs = BTreeMap::new();
-    let mut changes = Vec::new();
     let mut deadline = tokio::time::Instant::now() + timeout;
     let stamp = Stamp::Tick(plan.tick);
     while !waiting.is_empty() {
@@ -207,7 +205,7 @@ pub(super) async fn collect_tick(
                         plan.tick
                     );
                 }
-                changes.push((id, up));
+                roster.hold(id, up);
             }
             Some(_) => {}
         }
@@ -220,16 +218,8 @@ pub(super) async fn collect_tick(
     }
     // This tick's roster is already on the wire: the changes apply from the
     // next tick on, in arrival order.
-    let (mut none, mut none_tel) = (BTreeMap::new(), BTreeMap::new());
-    for (id, up) in changes {
-        handle_between_ticks(
-            Inbound::Alive(id, up),
-            roster,
-            expected,
-            sim,
-            &mut none,
-            &mut none_tel,
-        );
+    for (_, e) in roster.end_tick() {
+        sim.push_external_event(e);
     }
     Ok(outputs)
 }

@@ -1,17 +1,18 @@
 //! Plots of a finished run, drawn like the thesis's figures.
 //!
-//! [`render`] reads a run folder (the layout every runner writes:
-//! `trajectory.csv`, `clusters.csv`, `obstacles.csv`, `resolved.json`) and
-//! writes PNG files beside it: the paths in the x–y plane, the inter-agent
+//! [`render`] reads a run folder with [`RunFolder::open`] (the layout every
+//! runner writes, typed) and writes PNG files beside it: the paths in the x–y plane, the inter-agent
 //! distances against their desired values, the centroid-to-goal error, the
 //! formation's orientation, the distances to obstacles against `d_obs` and
 //! the UGV-to-cluster distances against `d_ugv`. It works from the files
 //! alone, so the same plots come out of a pure run, a mesh run or a run
 //! recorded on robots.
 //!
-//! Every series is recomputed from the trajectory rather than read from
-//! `metrics.json`, because the plots need the whole time series and the
-//! metrics hold only summaries. Quantities follow DESIGN §7 and the thesis:
+//! What the run's metrics recorded is plotted as recorded: the goal error
+//! and the orientation come from `series.csv`. What no file holds per tick —
+//! every pair's distance, each obstacle's, each UGV's to its cluster, the
+//! filter's correction — is computed from `trajectory.csv` with the
+//! metrics' definitions. Quantities follow DESIGN §7 and the thesis:
 //! distances between UAVs are Euclidean (3-D), the orientation `δ_c` is the
 //! angle about z of the vector from the UAV centroid to the orientation
 //! agent, and the UGV-to-cluster distance is measured in the x–y plane (the
@@ -32,10 +33,15 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use anyhow::{anyhow, bail, Context, Result};
+use flockmesh_schemas::RobotKind;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-use serde_json::Value;
+
+use crate::run_folder::{files, ClusterRow, ObstacleRow, RunFolder, SeriesRow, TrajectoryRow};
+use crate::scenario::raw::RawObstacleKind;
+use crate::scenario::resolved::ResolvedObstacle;
+use crate::scenario::Vec3;
 
 /// Pixel size (width, height) of the path plot.
 pub const PATHS_SIZE: (u32, u32) = (1000, 800);
@@ -152,15 +158,13 @@ fn ensure_fonts() -> Result<()> {
 
 mod data;
 mod draw;
-mod files;
-mod geom;
 mod plots;
+mod tracks;
 
 use data::*;
 use draw::*;
-use files::*;
-use geom::*;
 use plots::*;
+use tracks::*;
 
 #[cfg(test)]
 mod tests {
@@ -184,20 +188,20 @@ mod tests {
     #[test]
     fn closest_pair_sweeps_to_the_true_minimum() {
         let mut pts = vec![
-            [0.0, 0.0, 0.0],
-            [5.0, 0.0, 0.0],
-            [0.1, 3.0, 0.0],
-            [5.0, 0.3, 0.4],
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(5.0, 0.0, 0.0),
+            Vec3::new(0.1, 3.0, 0.0),
+            Vec3::new(5.0, 0.3, 0.4),
         ];
         assert_eq!(closest_pair(&mut pts), Some(0.5));
-        assert_eq!(closest_pair(&mut [[1.0, 2.0, 3.0]]), None);
+        assert_eq!(closest_pair(&mut [Vec3::new(1.0, 2.0, 3.0)]), None);
     }
 
     #[test]
     fn step_lookup_takes_the_latest_entry_not_after_t() {
-        let at = [(f64::NEG_INFINITY, [0.0; 3]), (10.0, [1.0, 0.0, 0.0])];
-        assert_eq!(step_lookup(&at, 9.99), Some([0.0; 3]));
-        assert_eq!(step_lookup(&at, 10.0), Some([1.0, 0.0, 0.0]));
+        let at = [(f64::NEG_INFINITY, Vec3::zeros()), (10.0, Vec3::x())];
+        assert_eq!(step_lookup(&at, 9.99), Some(Vec3::zeros()));
+        assert_eq!(step_lookup(&at, 10.0), Some(Vec3::x()));
     }
 
     #[test]
@@ -206,16 +210,5 @@ mod tests {
         assert_eq!(ks.first(), Some(&0));
         assert_eq!(ks.last(), Some(&10_000));
         assert!(ks.len() <= 2502, "{}", ks.len());
-    }
-
-    #[test]
-    fn point_map_is_found_however_the_template_is_nested() {
-        let v: Value = serde_json::json!({
-            "kind": "shape",
-            "Shape": {"template": {"uav1": [0.0, 0.0, 0.0], "uav2": [0.5, 0.0, 0.0]}}
-        });
-        let m = find_point_map(&v).unwrap();
-        assert_eq!(m.len(), 2);
-        assert_eq!(m["uav2"], [0.5, 0.0, 0.0]);
     }
 }

@@ -5,7 +5,7 @@
 //! - [`simulate`]: runs a scenario to the end and returns every record in
 //!   memory ([`Run`]); no files, no clock. Tests and sweeps use it.
 //! - [`run_pure`]: the same, streaming the records into a run folder
-//!   (`output`), then computing `metrics` and writing them. This is the
+//!   (`run_folder`), then computing `metrics` and writing them. This is the
 //!   shell: it touches the file system, and reads the wall clock only to
 //!   report the real-time factor and to decide whether to show a progress
 //!   bar; neither reaches a file, so run folders stay byte-reproducible.
@@ -25,7 +25,7 @@ pub use crate::record::{
 pub use sim::{cluster_config, AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
-use crate::output::{OutputError, RunWriter};
+use crate::run_folder::{OutputError, RunWriter};
 use crate::scenario::{AgentKind, Scenario, ScenarioError};
 
 /// Runs longer than this (wall time) get a progress bar, when asked for
@@ -137,7 +137,7 @@ pub fn simulate(scenario: &Scenario) -> Result<Run, RunError> {
     })
 }
 
-/// Runs `scenario` and writes its run folder (see `output`), returning a
+/// Runs `scenario` and writes its run folder (see `run_folder`), returning a
 /// summary with the metrics.
 pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary, RunError> {
     let scenario = match options.duration_s {

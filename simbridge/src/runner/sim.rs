@@ -27,7 +27,7 @@ use std::sync::Arc;
 use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
 use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
 use flockmesh_agent::safety::SafetyView;
-use flockmesh_agent::step::{Controller, ControllerState, Geofence, Limits, RobotKind, StepInput};
+use flockmesh_agent::step::{Controller, ControllerState, RobotKind, StepInput};
 use flockmesh_coordinator::clustering::{
     ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
 };
@@ -43,8 +43,8 @@ use crate::record::{
 };
 use crate::scenario::arr;
 use crate::scenario::{
-    AgentKind, ClusterRuleSpec, GoalPoint, LimitsSpec, ObstacleGeometry, Scenario, UavModelKind,
-    UgvModelKind, UgvSpec, Vec3,
+    AgentKind, ClusterRuleSpec, GoalPoint, ObstacleGeometry, Scenario, UavModelKind, UgvModelKind,
+    UgvSpec, Vec3,
 };
 
 /// The clustering configuration of `scenario` (`None` without `[ugv]`):
@@ -164,14 +164,6 @@ impl std::fmt::Debug for Simulation<'_> {
             .field("tick", &self.tick)
             .field("agents", &self.agents.len())
             .finish_non_exhaustive()
-    }
-}
-
-fn limits(spec: &LimitsSpec) -> Limits {
-    Limits {
-        max_speed: spec.max_speed,
-        max_accel: spec.max_accel,
-        geofence: spec.geofence.map(|(min, max)| Geofence { min, max }),
     }
 }
 
@@ -302,7 +294,7 @@ impl<'s> Simulation<'s> {
                         RobotKind::Uav,
                         scenario.gains_uav().clone(),
                         scenario.formation().formation.clone(),
-                        limits(scenario.limits(AgentKind::Uav)),
+                        scenario.limits(AgentKind::Uav).limits(),
                     )
                     .with_safety(scenario.safety(AgentKind::Uav).clone())
                     .with_state(ControllerState {
@@ -328,7 +320,7 @@ impl<'s> Simulation<'s> {
                         RobotKind::Ugv,
                         scenario.gains_ugv().clone(),
                         formation,
-                        limits(scenario.limits(AgentKind::Ugv)),
+                        scenario.limits(AgentKind::Ugv).limits(),
                     )
                     .with_safety(scenario.safety(AgentKind::Ugv).clone());
                     ugvs.push(UgvState {

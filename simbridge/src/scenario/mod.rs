@@ -21,12 +21,13 @@
 mod error;
 pub mod law;
 pub mod raw;
-mod resolved;
+pub mod resolved;
 mod validate;
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use flockmesh_agent::config::RawLimits;
 use flockmesh_agent::law::{Formation, Gains};
 
 pub use error::ScenarioError;
@@ -127,7 +128,7 @@ pub struct FormationSpec {
 }
 
 /// A named formation shape.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ShapeName {
     /// Two points.
@@ -361,19 +362,8 @@ pub struct NoiseSpec {
     pub std_dev: f64,
 }
 
-/// Output limits of one robot kind.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct LimitsSpec {
-    /// Velocity norm limit (m/s, > 0).
-    pub max_speed: Option<f64>,
-    /// Acceleration norm limit (m/s², > 0).
-    pub max_accel: Option<f64>,
-    /// Axis-aligned box `(min, max)`, `min < max` on every axis.
-    pub geofence: Option<(Vec3, Vec3)>,
-}
-
 /// The UAV plant discretisation.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum UavModelKind {
     /// Exact zero-order hold (default).
@@ -383,7 +373,7 @@ pub enum UavModelKind {
 }
 
 /// The UGV plant.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum UgvModelKind {
     /// One integrator (thesis §4.2.2; default).
@@ -403,7 +393,7 @@ pub struct ModelsSpec {
 
 /// `[expect]`: bounds the run's metrics should meet (all optional). See
 /// `metrics` for each metric's definition.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ExpectSpec {
     /// Final mean formation error ≤ this (m).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -449,8 +439,8 @@ pub struct Scenario {
     obstacles: Vec<ObstacleSpec>,
     ugv: Option<UgvSpec>,
     noise: Option<NoiseSpec>,
-    limits_uav: LimitsSpec,
-    limits_ugv: LimitsSpec,
+    limits_uav: RawLimits,
+    limits_ugv: RawLimits,
     safety_uav: flockmesh_agent::safety::SafetyParams,
     safety_ugv: flockmesh_agent::safety::SafetyParams,
     models: ModelsSpec,
@@ -652,8 +642,8 @@ impl Scenario {
     pub fn noise(&self) -> Option<&NoiseSpec> {
         self.noise.as_ref()
     }
-    /// Limits of a kind.
-    pub fn limits(&self, kind: AgentKind) -> &LimitsSpec {
+    /// Limits of a kind (validated; [`RawLimits::limits`] gives the step's).
+    pub fn limits(&self, kind: AgentKind) -> &RawLimits {
         match kind {
             AgentKind::Uav => &self.limits_uav,
             AgentKind::Ugv => &self.limits_ugv,

@@ -159,7 +159,7 @@ pub struct RawFormation {
 }
 
 /// `formation.kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RawFormationKind {
     /// Every neighbour pair at distance `d`.
@@ -259,7 +259,7 @@ pub struct RawObstacle {
 }
 
 /// `obstacles[].kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RawObstacleKind {
     /// A sphere (a disc in the plane).
@@ -302,7 +302,7 @@ pub struct RawUgv {
 }
 
 /// `ugv.cluster_rule`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum RawClusterRule {
     /// The thesis's Algorithm 1.
@@ -345,27 +345,8 @@ pub struct RawLimitsByKind {
     pub ugv: RawLimits,
 }
 
-/// `[limits.uav]` / `[limits.ugv]`.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawLimits {
-    /// Velocity norm limit (m/s).
-    pub max_speed: Option<f64>,
-    /// Acceleration norm limit (m/s²), UAVs.
-    pub max_accel: Option<f64>,
-    /// Axis-aligned box.
-    pub geofence: Option<RawGeofence>,
-}
-
-/// `geofence = { min = [..], max = [..] }`.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RawGeofence {
-    /// Lower corner (m).
-    pub min: [f64; 3],
-    /// Upper corner (m).
-    pub max: [f64; 3],
-}
+/// `[limits.uav]` / `[limits.ugv]`: the agent config's own table.
+pub use flockmesh_agent::config::{RawGeofence, RawLimits};
 
 /// `[models]`.
 #[derive(Debug, Clone, Default, Deserialize)]

@@ -9,17 +9,19 @@
 
 use std::collections::BTreeMap;
 
+use flockmesh_agent::config::UgvCommand;
 use flockmesh_agent::law::Gains;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::arr;
+use super::raw::{RawClusterRule, RawFormationKind, RawLimits, RawObstacleKind};
 use super::{
-    template_points, AgentKind, ClusterRuleSpec, ExpectSpec, LimitsSpec, ObstacleGeometry,
-    Scenario, ShapeName, UavModelKind, UgvModelKind,
+    template_points, AgentKind, ClusterRuleSpec, ExpectSpec, ObstacleGeometry, Scenario, ShapeName,
+    UavModelKind, UgvModelKind,
 };
 
 /// The whole resolved scenario.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedScenario {
     /// Header, timing and seed.
     pub scenario: ResolvedHeader,
@@ -50,7 +52,7 @@ pub struct ResolvedScenario {
 }
 
 /// `safety`: the filter's settings, per kind (the lag differs).
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedSafety {
     /// UAVs.
     pub uav: flockmesh_agent::safety::SafetyParams,
@@ -59,7 +61,7 @@ pub struct ResolvedSafety {
 }
 
 /// `scenario`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedHeader {
     /// Short id.
     pub name: String,
@@ -80,7 +82,7 @@ pub struct ResolvedHeader {
     /// Neighbour state age (ticks).
     pub neighbour_delay_ticks: usize,
     /// Neighbour update loss probability (absent when 0).
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub neighbour_loss: f64,
 }
 
@@ -89,7 +91,7 @@ fn is_zero(x: &f64) -> bool {
 }
 
 /// `gains`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedGains {
     /// UAV gains.
     pub uav: Gains,
@@ -98,10 +100,10 @@ pub struct ResolvedGains {
 }
 
 /// `formation`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedFormation {
     /// `"lattice"` or `"shape"`.
-    pub kind: &'static str,
+    pub kind: RawFormationKind,
     /// The named shape, if one was given.
     pub shape: Option<ShapeName>,
     /// Template points per UAV id (shapes only).
@@ -109,7 +111,7 @@ pub struct ResolvedFormation {
 }
 
 /// One agent at t = 0.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedAgent {
     /// Id.
     pub id: String,
@@ -124,7 +126,7 @@ pub struct ResolvedAgent {
 }
 
 /// `goal`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedGoal {
     /// Initial goal position (m).
     pub q: [f64; 3],
@@ -135,7 +137,7 @@ pub struct ResolvedGoal {
 }
 
 /// One goal waypoint.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedGoalWaypoint {
     /// Time given (s).
     pub t_s: f64,
@@ -148,7 +150,7 @@ pub struct ResolvedGoalWaypoint {
 }
 
 /// `orientation`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedOrientation {
     /// δ_ref (degrees).
     pub reference_deg: f64,
@@ -157,12 +159,12 @@ pub struct ResolvedOrientation {
 }
 
 /// One obstacle.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedObstacle {
     /// Id.
     pub id: String,
     /// `"sphere"` or `"wall"`.
-    pub kind: &'static str,
+    pub kind: RawObstacleKind,
     /// Sphere centre at t = 0 (m).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub centre: Option<[f64; 3]>,
@@ -176,7 +178,7 @@ pub struct ResolvedObstacle {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub normal: Option<[f64; 3]>,
     /// Moving sphere: knots after t = 0.
-    #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub waypoints: Vec<ResolvedObstacleWaypoint>,
     /// Moving sphere: interpolation between knots.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -184,7 +186,7 @@ pub struct ResolvedObstacle {
 }
 
 /// One obstacle knot.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedObstacleWaypoint {
     /// Time (s).
     pub t_s: f64,
@@ -195,7 +197,7 @@ pub struct ResolvedObstacleWaypoint {
 }
 
 /// `ugv`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedUgv {
     /// UGV ↔ cluster distance (m).
     pub d_ugv: f64,
@@ -204,7 +206,7 @@ pub struct ResolvedUgv {
     /// Peer sphere radius (m).
     pub peer_radius: f64,
     /// `"thesis"` or `"stable"`.
-    pub cluster_rule: &'static str,
+    pub cluster_rule: RawClusterRule,
     /// Clustering period (s).
     pub cluster_period_s: f64,
     /// Clustering period (ticks).
@@ -216,11 +218,11 @@ pub struct ResolvedUgv {
     /// `"wheel_speeds"` when UGV agents command wheel speeds (absent for
     /// the default, velocity).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub command: Option<&'static str>,
+    pub command: Option<UgvCommand>,
 }
 
 /// `ugv.stable`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedStable {
     /// Restarts.
     pub restarts: usize,
@@ -231,7 +233,7 @@ pub struct ResolvedStable {
 }
 
 /// `noise`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedNoise {
     /// Mean.
     pub mean: f64,
@@ -240,52 +242,21 @@ pub struct ResolvedNoise {
 }
 
 /// `limits`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedLimitsByKind {
-    /// UAV limits.
-    pub uav: ResolvedLimits,
+    /// UAV limits (`null` = no limit), as an agent config writes them.
+    pub uav: RawLimits,
     /// UGV limits.
-    pub ugv: ResolvedLimits,
-}
-
-/// Limits of one kind (`null` = no limit).
-#[derive(Debug, Clone, Serialize)]
-pub struct ResolvedLimits {
-    /// m/s.
-    pub max_speed: Option<f64>,
-    /// m/s².
-    pub max_accel: Option<f64>,
-    /// `{ "min": [..], "max": [..] }`.
-    pub geofence: Option<ResolvedGeofence>,
-}
-
-/// A geofence box.
-#[derive(Debug, Clone, Serialize)]
-pub struct ResolvedGeofence {
-    /// Lower corner (m).
-    pub min: [f64; 3],
-    /// Upper corner (m).
-    pub max: [f64; 3],
+    pub ugv: RawLimits,
 }
 
 /// `models`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ResolvedModels {
     /// UAV plant.
     pub uav: UavModelKind,
     /// UGV plant.
     pub ugv: UgvModelKind,
-}
-
-fn limits(l: &LimitsSpec) -> ResolvedLimits {
-    ResolvedLimits {
-        max_speed: l.max_speed,
-        max_accel: l.max_accel,
-        geofence: l.geofence.map(|(min, max)| ResolvedGeofence {
-            min: arr(&min),
-            max: arr(&max),
-        }),
-    }
 }
 
 impl Scenario {
@@ -311,9 +282,9 @@ impl Scenario {
             },
             formation: ResolvedFormation {
                 kind: if template_points(&formation.formation).is_some() {
-                    "shape"
+                    RawFormationKind::Shape
                 } else {
-                    "lattice"
+                    RawFormationKind::Lattice
                 },
                 shape: formation.shape,
                 points: template_points(&formation.formation)
@@ -354,7 +325,10 @@ impl Scenario {
                 .map(|o| {
                     let mut r = ResolvedObstacle {
                         id: o.id.clone(),
-                        kind: o.kind_str(),
+                        kind: match o.geometry {
+                            ObstacleGeometry::Sphere { .. } => RawObstacleKind::Sphere,
+                            ObstacleGeometry::Wall { .. } => RawObstacleKind::Wall,
+                        },
                         centre: None,
                         radius: None,
                         point: None,
@@ -391,14 +365,13 @@ impl Scenario {
                 angle_deg: u.angle_deg,
                 peer_radius: u.peer_radius,
                 cluster_rule: match u.rule {
-                    ClusterRuleSpec::Thesis => "thesis",
-                    ClusterRuleSpec::Stable { .. } => "stable",
+                    ClusterRuleSpec::Thesis => RawClusterRule::Thesis,
+                    ClusterRuleSpec::Stable { .. } => RawClusterRule::Stable,
                 },
                 cluster_period_s: u.cluster_period_s,
                 cluster_period_ticks: u.cluster_period_ticks,
                 max_iterations: u.max_iterations,
-                command: (u.command == flockmesh_agent::config::UgvCommand::WheelSpeeds)
-                    .then_some("wheel_speeds"),
+                command: (u.command == UgvCommand::WheelSpeeds).then_some(u.command),
                 stable: match u.rule {
                     ClusterRuleSpec::Thesis => None,
                     ClusterRuleSpec::Stable {
@@ -417,8 +390,8 @@ impl Scenario {
                 std_dev: n.std_dev,
             }),
             limits: ResolvedLimitsByKind {
-                uav: limits(&self.limits_uav),
-                ugv: limits(&self.limits_ugv),
+                uav: self.limits_uav.clone(),
+                ugv: self.limits_ugv.clone(),
             },
             models: ResolvedModels {
                 uav: self.models.uav,

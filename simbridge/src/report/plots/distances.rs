@@ -15,7 +15,7 @@ pub(in crate::report) fn plot_distances(run: &RunData, path: &Path) -> Result<()
             let points = ticks
                 .iter()
                 .map(|&k| match (run.agents[i].q[k], run.agents[j].q[k]) {
-                    (Some(qi), Some(qj)) => (run.t[k], norm(sub(qi, qj))),
+                    (Some(qi), Some(qj)) => (run.t[k], (qi - qj).norm()),
                     _ => (run.t[k], f64::NAN),
                 })
                 .collect();

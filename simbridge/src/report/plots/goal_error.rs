@@ -1,30 +1,22 @@
-//! The plot of the centroid's distance to the goal.
+//! The plot of the centroid's distance to the goal, as the run's metrics
+//! recorded it (`series.csv`'s `goal_error_m`, `goal_velocity_error_m_s`).
 
 use super::super::*;
 
 pub(in crate::report) fn plot_goal_error(run: &RunData, path: &Path) -> Result<()> {
-    let Some(goal) = &run.goal else {
+    if run.goal.is_none() {
         bail!("the run has no goal");
-    };
+    }
     let root = new_root(path, SERIES_SIZE)?;
     let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
     let (top, bottom) = chart_area.split_vertically(SERIES_SIZE.1 / 2);
     let t_max = run.duration();
     let mut pos = Vec::new();
     let mut vel = Vec::new();
-    for k in sampled(run.t.len(), MAX_POINTS) {
-        let t = run.t[k];
-        match run.centroid(k) {
-            Some((qc, pc)) => {
-                let (qr, pr) = goal.at(t);
-                pos.push((t, norm(sub(qc, qr))));
-                vel.push((t, norm(sub(pc, pr))));
-            }
-            None => {
-                pos.push((t, f64::NAN));
-                vel.push((t, f64::NAN));
-            }
-        }
+    for k in sampled(run.series.len(), MAX_POINTS) {
+        let s = &run.series[k];
+        pos.push((s.t, s.goal_error_m.unwrap_or(f64::NAN)));
+        vel.push((s.t, s.goal_velocity_error_m_s.unwrap_or(f64::NAN)));
     }
     let pos = [Series {
         label: "‖q_c − q_r‖".to_string(),

@@ -89,7 +89,7 @@ pub(in crate::report) fn plot_obstacles(run: &RunData, path: &Path) -> Result<()
 
 /// The closest centre distance among `points` (a sweep along x: near
 /// linear for a spread-out fleet); `None` with fewer than two.
-pub(in crate::report) fn closest_pair(points: &mut [P3]) -> Option<f64> {
+pub(in crate::report) fn closest_pair(points: &mut [Vec3]) -> Option<f64> {
     if points.len() < 2 {
         return None;
     }
@@ -100,7 +100,7 @@ pub(in crate::report) fn closest_pair(points: &mut [P3]) -> Option<f64> {
             if points[j][0] - points[i][0] >= best {
                 break;
             }
-            best = best.min(norm(sub(points[i], points[j])));
+            best = best.min((points[i] - points[j]).norm());
         }
     }
     Some(best)

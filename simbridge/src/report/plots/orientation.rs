@@ -1,4 +1,6 @@
-//! The plot of the formation's orientation against its reference.
+//! The plot of the formation's orientation against its reference: the
+//! reference less the error the run's metrics recorded (`series.csv`'s
+//! `orientation_error_deg`, `δ_ref − δ_c` wrapped to ±180°).
 
 use super::super::*;
 
@@ -6,23 +8,17 @@ pub(in crate::report) fn plot_orientation(run: &RunData, path: &Path) -> Result<
     let Some(o) = &run.orientation else {
         bail!("the run has no orientation reference");
     };
-    let Some(oa) = run.agents.iter().position(|a| a.id == o.agent) else {
+    if !run.agents.iter().any(|a| a.id == o.agent) {
         bail!("orientation agent `{}` is not in trajectory.csv", o.agent);
-    };
+    }
     let root = new_root(path, SERIES_SIZE)?;
     let (chart_area, legend_area) = root.split_horizontally(SERIES_SIZE.0 - LEGEND_W);
     let t_max = run.duration();
-    let points = sampled(run.t.len(), MAX_POINTS)
+    let points = sampled(run.series.len(), MAX_POINTS)
         .map(|k| {
-            let t = run.t[k];
-            match (run.centroid(k), run.agents[oa].q[k]) {
-                (Some((qc, _)), Some(q)) => {
-                    let v = sub(q, qc);
-                    let deg = v[1].atan2(v[0]).to_degrees();
-                    (t, wrap_deg_around(deg, o.reference_deg))
-                }
-                _ => (t, f64::NAN),
-            }
+            let s = &run.series[k];
+            let error = s.orientation_error_deg.unwrap_or(f64::NAN);
+            (s.t, o.reference_deg - error)
         })
         .collect();
     let series = [Series {

@@ -88,7 +88,7 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
 
     // Obstacles first, under the paths: filled discs (moving ones at every
     // distinct position, joined by a dashed line) and the d_obs boundary.
-    let circle = |c: P3, r: f64| -> Vec<(f64, f64)> {
+    let circle = |c: Vec3, r: f64| -> Vec<(f64, f64)> {
         (0..=72)
             .map(|k| {
                 let a = 2.0 * PI * f64::from(k) / 72.0;
@@ -102,9 +102,9 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         match o.shape {
             ObstacleShape::Sphere { radius } => {
                 any_obstacle = true;
-                let mut stops: Vec<P3> = Vec::new();
+                let mut stops: Vec<Vec3> = Vec::new();
                 for &(_, c) in &o.at {
-                    if stops.last().is_none_or(|l| norm(sub(*l, c)) > 1e-6) {
+                    if stops.last().is_none_or(|l| (*l - c).norm() > 1e-6) {
                         stops.push(c);
                     }
                 }
@@ -149,15 +149,15 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
                 if many && stops.len() <= 12 {
                     // Label each stop with the times the obstacle arrived
                     // there (a stop visited twice gets both).
-                    let mut labels: Vec<(P3, Vec<String>)> = Vec::new();
-                    let mut last: Option<P3> = None;
+                    let mut labels: Vec<(Vec3, Vec<String>)> = Vec::new();
+                    let mut last: Option<Vec3> = None;
                     for &(t, c) in &o.at {
-                        if last.is_some_and(|l| norm(sub(l, c)) < 1e-6) {
+                        if last.is_some_and(|l| (l - c).norm() < 1e-6) {
                             continue;
                         }
                         last = Some(c);
                         let time = format!("{:.0} s", if t.is_finite() { t.max(0.0) } else { 0.0 });
-                        match labels.iter_mut().find(|(p, _)| norm(sub(*p, c)) < 1e-6) {
+                        match labels.iter_mut().find(|(p, _)| (*p - c).norm() < 1e-6) {
                             Some((_, times)) => times.push(time),
                             None => labels.push((c, vec![time])),
                         }
@@ -205,13 +205,13 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
     for (n, c) in run.clusters.iter().enumerate() {
         let colour = PALETTE[(run.agents.len() + n) % PALETTE.len()];
         let mut segments: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
-        let mut prev: Option<P3> = None;
+        let mut prev: Option<Vec3> = None;
         let step = stride(c.at.len(), MAX_POINTS);
         for (k, &(_, q)) in c.at.iter().enumerate() {
             if k % step != 0 && k + 1 != c.at.len() {
                 continue;
             }
-            if prev.is_some_and(|p| norm(sub(p, q)) > 0.15) {
+            if prev.is_some_and(|p| (p - q).norm() > 0.15) {
                 segments.push(Vec::new());
             }
             if let Some(seg) = segments.last_mut() {
@@ -243,7 +243,11 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
             format!(
                 "{} ({})",
                 a.id,
-                if a.kind == Kind::Uav { "UAV" } else { "UGV" }
+                if a.kind == RobotKind::Uav {
+                    "UAV"
+                } else {
+                    "UGV"
+                }
             ),
             Sample::Line(run.colour(i), false),
         ));
@@ -255,10 +259,10 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
         let first = a.q.iter().flatten().next();
         let last = a.q.iter().rev().flatten().next();
         let (start, end) = match a.kind {
-            Kind::Uav => (Marker::Diamond, Marker::Star),
-            Kind::Ugv => (Marker::Square, Marker::Pentagon),
+            RobotKind::Uav => (Marker::Diamond, Marker::Star),
+            RobotKind::Ugv => (Marker::Square, Marker::Pentagon),
         };
-        has[usize::from(a.kind == Kind::Ugv)] = true;
+        has[usize::from(a.kind == RobotKind::Ugv)] = true;
         if let Some(q) = first {
             draw_marker(&root, chart.backend_coord(&(q[0], q[1])), start, 7, BLACK)?;
         }

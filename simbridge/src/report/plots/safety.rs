@@ -27,7 +27,7 @@ pub(in crate::report) fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
             let points = ticks
                 .iter()
                 .map(|&k| {
-                    let mut at: Vec<P3> =
+                    let mut at: Vec<Vec3> =
                         members.iter().filter_map(|&i| run.agents[i].q[k]).collect();
                     (run.t[k], closest_pair(&mut at).unwrap_or(f64::NAN))
                 })
@@ -58,7 +58,7 @@ pub(in crate::report) fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
                 let largest = members
                     .iter()
                     .filter_map(|&i| run.agents[i].safe[k])
-                    .map(norm)
+                    .map(|v| v.norm())
                     .fold(f64::NAN, f64::max);
                 (run.t[k], largest)
             })

@@ -22,8 +22,8 @@ pub(in crate::report) fn plot_ugv_cluster(run: &RunData, path: &Path) -> Result<
             let t = run.t[k];
             match (a.q[k], step_lookup(&track.at, t)) {
                 (Some(q), Some(c)) => {
-                    let v = [q[0] - c[0], q[1] - c[1], 0.0];
-                    let dist = norm(v);
+                    let v = (q - c).xy();
+                    let dist = v.norm();
                     dp.push((t, dist));
                     // The angle of a UGV sitting on its cluster centre is
                     // noise: leave a gap rather than a scribble.
@@ -31,7 +31,7 @@ pub(in crate::report) fn plot_ugv_cluster(run: &RunData, path: &Path) -> Result<
                     ap.push((
                         t,
                         if defined {
-                            wrap_deg_around(v[1].atan2(v[0]).to_degrees(), angle_ref)
+                            wrap_deg_around(v.y.atan2(v.x).to_degrees(), angle_ref)
                         } else {
                             f64::NAN
                         },

@@ -16,9 +16,9 @@ use super::raw::{
 };
 use super::{
     is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FaultAction,
-    FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, LimitsSpec, Meta,
-    ModelsSpec, NoiseSpec, ObstacleGeometry, ObstacleSpec, ObstacleTrack, OrientationSpec,
-    Scenario, ScenarioError, ShapeName, UavModelKind, UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S,
+    FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, Meta, ModelsSpec,
+    NoiseSpec, ObstacleGeometry, ObstacleSpec, ObstacleTrack, OrientationSpec, Scenario,
+    ScenarioError, ShapeName, UavModelKind, UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S,
     DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_TICKS, MAX_UGV_ID_LEN,
 };
 use crate::model::{Discretisation, UavParams};
@@ -290,11 +290,11 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
     let limits_ugv = limits(&ctx, "limits.ugv", &raw.limits.ugv)?;
     for (index, agent) in raw.agents.iter().enumerate() {
         let (fence, name) = match agent.kind {
-            AgentKind::Uav => (limits_uav.geofence, "limits.uav.geofence"),
-            AgentKind::Ugv => (limits_ugv.geofence, "limits.ugv.geofence"),
+            AgentKind::Uav => (&limits_uav.geofence, "limits.uav.geofence"),
+            AgentKind::Ugv => (&limits_ugv.geofence, "limits.ugv.geofence"),
         };
-        if let Some((min, max)) = fence {
-            let inside = (0..3).all(|k| agent.q[k] >= min[k] && agent.q[k] <= max[k]);
+        if let Some(g) = fence {
+            let inside = (0..3).all(|k| agent.q[k] >= g.min[k] && agent.q[k] <= g.max[k]);
             if !inside {
                 return Err(ctx.invalid(
                     format!("agents[{index}].q"),

@@ -72,43 +72,29 @@ pub(super) fn ugv(ctx: &Ctx, raw: &RawUgv, dt_s: f64) -> Result<UgvSpec, Scenari
     })
 }
 
-pub(super) fn limits(
-    ctx: &Ctx,
-    prefix: &str,
-    raw: &RawLimits,
-) -> Result<LimitsSpec, ScenarioError> {
-    let max_speed = raw
-        .max_speed
-        .map(|v| ctx.positive(&format!("{prefix}.max_speed"), v))
-        .transpose()?;
-    let max_accel = raw
-        .max_accel
-        .map(|v| ctx.positive(&format!("{prefix}.max_accel"), v))
-        .transpose()?;
-    let geofence = match &raw.geofence {
-        None => None,
-        Some(g) => {
-            let min = ctx.vec3(&format!("{prefix}.geofence.min"), &g.min)?;
-            let max = ctx.vec3(&format!("{prefix}.geofence.max"), &g.max)?;
-            if let Some(axis) = (0..3).find(|&k| min[k] >= max[k]) {
-                return Err(ctx.invalid(
-                    format!("{prefix}.geofence.max"),
-                    vec_text(&g.max),
-                    format!(
-                        "must exceed geofence.min = {} on every axis (axis {} does not)",
-                        vec_text(&g.min),
-                        ["x", "y", "z"][axis]
-                    ),
-                ));
-            }
-            Some((min, max))
+pub(super) fn limits(ctx: &Ctx, prefix: &str, raw: &RawLimits) -> Result<RawLimits, ScenarioError> {
+    if let Some(v) = raw.max_speed {
+        ctx.positive(&format!("{prefix}.max_speed"), v)?;
+    }
+    if let Some(v) = raw.max_accel {
+        ctx.positive(&format!("{prefix}.max_accel"), v)?;
+    }
+    if let Some(g) = &raw.geofence {
+        let min = ctx.vec3(&format!("{prefix}.geofence.min"), &g.min)?;
+        let max = ctx.vec3(&format!("{prefix}.geofence.max"), &g.max)?;
+        if let Some(axis) = (0..3).find(|&k| min[k] >= max[k]) {
+            return Err(ctx.invalid(
+                format!("{prefix}.geofence.max"),
+                vec_text(&g.max),
+                format!(
+                    "must exceed geofence.min = {} on every axis (axis {} does not)",
+                    vec_text(&g.min),
+                    ["x", "y", "z"][axis]
+                ),
+            ));
         }
-    };
-    Ok(LimitsSpec {
-        max_speed,
-        max_accel,
-        geofence,
-    })
+    }
+    Ok(raw.clone())
 }
 
 pub(super) fn models(

@@ -1,22 +1,5 @@
-//! The run folder: the files a run leaves behind (contract in
-//! `docs/run-folder.md`).
-//!
-//! | file | content |
-//! |---|---|
-//! | `trajectory.csv` | one row per tick and agent (tick, then agent id order) |
-//! | `clusters.csv` | one row per tick and UGV (fleets with UGVs) |
-//! | `obstacles.csv` | one row per tick and moving obstacle (when any moves) |
-//! | `series.csv` | one row per tick: the metrics' time series |
-//! | `resolved.json` | the scenario after defaults and derivations |
-//! | `events.jsonl` | one JSON object per event |
-//! | `metrics.json` | the metrics and the `[expect]` checks |
-//!
-//! Byte-reproducible: floats are written with Rust's `{}` for `f64` (the
-//! shortest text that reads back to the same number), JSON with serde_json
-//! (also shortest round-trip), rows in a fixed order, and nothing that
-//! depends on the clock, the host or the path the scenario was loaded from.
-//! CSV fields never need quoting: ids are `[A-Za-z0-9_-]`, lists are joined
-//! with `;`, an absent value is an empty field.
+//! Writing the run folder: the CSV files tick by tick as the run goes,
+//! the JSON files at the end.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -25,46 +8,10 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::metrics::Metrics;
-use crate::record::{AgentInfo, Event, EventKind, Run, TickRecord};
+use crate::record::{AgentInfo, Event, Run, TickRecord};
 use crate::scenario::{ObstacleGeometry, Scenario, Vec3};
 
-/// Header of `trajectory.csv`, exactly as in the contract.
-pub const TRAJECTORY_HEADER: &str = "tick,t,id,kind,x,y,z,vx,vy,vz,mx,my,mz,mvx,mvy,mvz,\
-grad_x,grad_y,grad_z,cons_x,cons_y,cons_z,int_x,int_y,int_z,beta_x,beta_y,beta_z,\
-gamma_x,gamma_y,gamma_z,delta_x,delta_y,delta_z,u_x,u_y,u_z,safe_x,safe_y,safe_z,neighbours";
-
-/// Header of `clusters.csv`.
-pub const CLUSTERS_HEADER: &str = "tick,t,ugv,cx,cy,cz,members";
-
-/// Header of `obstacles.csv`.
-pub const OBSTACLES_HEADER: &str = "tick,t,id,kind,cx,cy,cz,radius";
-
-/// Header of `series.csv`.
-pub const SERIES_HEADER: &str = "tick,t,formation_error_mean_m,formation_error_max_m,\
-deviation_energy,goal_error_m,goal_velocity_error_m_s,orientation_error_deg,\
-min_inter_agent_distance_m";
-
-/// File names of the run folder.
-pub mod files {
-    /// Per tick and agent.
-    pub const TRAJECTORY: &str = "trajectory.csv";
-    /// Per tick and UGV.
-    pub const CLUSTERS: &str = "clusters.csv";
-    /// Per tick and moving obstacle.
-    pub const OBSTACLES: &str = "obstacles.csv";
-    /// Per tick metrics.
-    pub const SERIES: &str = "series.csv";
-    /// The resolved scenario.
-    pub const RESOLVED: &str = "resolved.json";
-    /// Events.
-    pub const EVENTS: &str = "events.jsonl";
-    /// Metrics and checks.
-    pub const METRICS: &str = "metrics.json";
-    /// Every file a run may write (the CLI's `--force` removes these).
-    pub const ALL: [&str; 7] = [
-        TRAJECTORY, CLUSTERS, OBSTACLES, SERIES, RESOLVED, EVENTS, METRICS,
-    ];
-}
+use super::{files, CLUSTERS_HEADER, OBSTACLES_HEADER, SERIES_HEADER, TRAJECTORY_HEADER};
 
 /// A file of the run folder could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -187,24 +134,11 @@ pub fn write_series(w: &mut impl Write, metrics: &Metrics) -> std::io::Result<()
     Ok(())
 }
 
-#[derive(Serialize)]
-struct EventLine<'a> {
-    t: f64,
-    tick: u64,
-    #[serde(flatten)]
-    kind: &'a EventKind,
-}
-
 /// Writes `events.jsonl`: one object per line, keys `t`, `tick`, `kind`,
 /// then the event's fields.
 pub fn write_events(w: &mut impl Write, events: &[Event]) -> std::io::Result<()> {
     for e in events {
-        let line = EventLine {
-            t: e.t,
-            tick: e.tick,
-            kind: &e.kind,
-        };
-        serde_json::to_writer(&mut *w, &line).map_err(std::io::Error::other)?;
+        serde_json::to_writer(&mut *w, e).map_err(std::io::Error::other)?;
         writeln!(w)?;
     }
     Ok(())
