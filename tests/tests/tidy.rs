@@ -53,8 +53,8 @@ const PURE: &[&str] = &[
     "coordinator/src/service.rs",
     "schemas/src",
     "simbridge/src/model",
-    "simbridge/src/metrics.rs",
-    "simbridge/src/runner/sim.rs",
+    "simbridge/src/metrics",
+    "simbridge/src/runner/sim",
     "simbridge/src/mesh/roster.rs",
     "simbridge/src/run_folder",
 ];
@@ -116,18 +116,6 @@ fn product_lines(text: &str) -> usize {
 /// The most product lines a file may have.
 const MAX_LINES: usize = 600;
 
-/// Files still past [`MAX_LINES`], each with the ceiling it may not grow
-/// past while it waits to be split. Lower a ceiling when a file shrinks;
-/// remove the entry when it is under the limit.
-const CEILINGS: &[(&str, usize)] = &[
-    ("simbridge/src/runner/sim.rs", 933),
-    ("simbridge/src/metrics.rs", 739),
-    ("simbridge/src/scenario/mod.rs", 725),
-    ("simbridge/src/bench.rs", 689),
-    ("coordinator/src/clustering/mod.rs", 686),
-    ("agent/src/law/terms.rs", 619),
-];
-
 #[test]
 fn no_product_file_grows_past_its_limit() {
     let root = root();
@@ -142,26 +130,12 @@ fn no_product_file_grows_past_its_limit() {
                 .replace('\\', "/");
             let text = fs::read_to_string(&file).expect("a readable source file");
             let n = product_lines(&text);
-            let ceiling = CEILINGS.iter().find(|(f, _)| *f == rel).map(|(_, c)| *c);
-            match ceiling {
-                None if n > MAX_LINES => offences.push(format!(
+            if n > MAX_LINES {
+                offences.push(format!(
                     "{rel}: {n} product lines (limit {MAX_LINES}): split it by concern"
-                )),
-                Some(c) if n > c => offences.push(format!(
-                    "{rel}: {n} product lines, past its ceiling {c}: split it, do not grow it"
-                )),
-                Some(_) if n <= MAX_LINES => offences.push(format!(
-                    "{rel}: {n} product lines is within {MAX_LINES}: remove its ceiling"
-                )),
-                _ => {}
+                ));
             }
         }
-    }
-    for (f, _) in CEILINGS {
-        assert!(
-            root.join(f).exists(),
-            "{f} has a ceiling but does not exist"
-        );
     }
     assert!(offences.is_empty(), "{}", offences.join("\n"));
 }

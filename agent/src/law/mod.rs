@@ -22,6 +22,7 @@ pub mod formation;
 pub mod lattice;
 pub mod obstacle;
 pub mod params;
+pub mod report;
 pub mod route;
 pub mod shared_id;
 pub mod sigma;

@@ -65,14 +65,16 @@
 //! skipped and reported in [`ClusterUpdate::rejected`]; `update` never
 //! panics.
 
+mod config;
+mod io;
 mod kmeans;
 mod matching;
 
-use std::fmt;
+pub use config::{ClusterConfig, ClusterConfigError, ClusterRule, StableParams};
+pub use io::{ClusterAssignment, ClusterUpdate, InputError, Role};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
 
 pub use matching::MATCHING_RESOLUTION_M;
 
@@ -85,209 +87,6 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 /// keeps the integer matching weights (µm, [`MATCHING_RESOLUTION_M`]) far
 /// from overflow; 1000 km is beyond any local field frame.
 pub const MAX_ABS_COORDINATE_M: f64 = 1.0e6;
-
-/// When an alternative configuration replaces the current one.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ClusterRule {
-    /// Thesis Algorithm 1: one k-means++ run, per-UGV nearest cluster,
-    /// switch when `E_c ≤ E_m`. Kept for comparison; it flip-flops.
-    Thesis,
-    /// Lowest inertia over restarts, optimal matching, hysteresis.
-    Stable(StableParams),
-}
-
-/// Parameters of [`ClusterRule::Stable`].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct StableParams {
-    /// K-means++ restarts besides the start seeded at the UGV positions;
-    /// the alternative is the lowest-inertia result of the `1 + restarts`
-    /// runs (ties: the earliest, the seeded start first).
-    pub restarts: usize,
-    /// Hysteresis, metres of total UGV–centre distance: switch only when
-    /// `E_c < E_m − margin_m`.
-    pub margin_m: f64,
-    /// Minimum time between two switches, seconds.
-    pub hold_time_s: f64,
-}
-
-impl Default for StableParams {
-    /// Four restarts, a 1 m margin and a 2 s hold: enough to stop the
-    /// flip-flop of a symmetric fleet without delaying a real change much.
-    fn default() -> Self {
-        Self {
-            restarts: 4,
-            margin_m: 1.0,
-            hold_time_s: 2.0,
-        }
-    }
-}
-
-/// Clustering configuration.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ClusterConfig {
-    /// The switching rule.
-    pub rule: ClusterRule,
-    /// Cap on Lloyd's iterations per k-means run (each stops earlier when
-    /// no assignment changes).
-    pub max_iterations: usize,
-    /// Seed of the ChaCha8 RNG used by k-means++.
-    pub seed: u64,
-}
-
-impl Default for ClusterConfig {
-    /// The stable rule with [`StableParams::default`], 100 iterations, seed 0.
-    fn default() -> Self {
-        Self {
-            rule: ClusterRule::Stable(StableParams::default()),
-            max_iterations: 100,
-            seed: 0,
-        }
-    }
-}
-
-/// An invalid [`ClusterConfig`].
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum ClusterConfigError {
-    /// `max_iterations` was 0.
-    #[error("max_iterations must be at least 1, got {value}")]
-    MaxIterations {
-        /// The value given.
-        value: usize,
-    },
-    /// `margin_m` was negative or not finite.
-    #[error("stable.margin_m must be finite and >= 0, got {value}")]
-    MarginM {
-        /// The value given.
-        value: f64,
-    },
-    /// `hold_time_s` was negative or not finite.
-    #[error("stable.hold_time_s must be finite and >= 0, got {value}")]
-    HoldTimeS {
-        /// The value given.
-        value: f64,
-    },
-}
-
-impl ClusterConfig {
-    /// Checks `max_iterations ≥ 1` and, for the stable rule, that
-    /// `margin_m` and `hold_time_s` are finite and non-negative.
-    pub fn validate(&self) -> Result<(), ClusterConfigError> {
-        if self.max_iterations == 0 {
-            return Err(ClusterConfigError::MaxIterations {
-                value: self.max_iterations,
-            });
-        }
-        if let ClusterRule::Stable(p) = &self.rule {
-            if !(p.margin_m.is_finite() && p.margin_m >= 0.0) {
-                return Err(ClusterConfigError::MarginM { value: p.margin_m });
-            }
-            if !(p.hold_time_s.is_finite() && p.hold_time_s >= 0.0) {
-                return Err(ClusterConfigError::HoldTimeS {
-                    value: p.hold_time_s,
-                });
-            }
-        }
-        Ok(())
-    }
-}
-
-/// Which input list an entity came from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Role {
-    /// A ground robot (cluster follower).
-    Ugv,
-    /// A quadcopter (cluster member).
-    Uav,
-}
-
-impl fmt::Display for Role {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Role::Ugv => "UGV",
-            Role::Uav => "UAV",
-        })
-    }
-}
-
-/// An input entity that [`Clusterer::update`] skipped.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum InputError {
-    /// A coordinate is NaN or infinite.
-    #[error("{role} {id:?}: position {position:?} is not finite")]
-    NonFinite {
-        /// Input list.
-        role: Role,
-        /// The entity's id.
-        id: String,
-        /// The position given.
-        position: [f64; 3],
-    },
-    /// A coordinate exceeds [`MAX_ABS_COORDINATE_M`] in magnitude.
-    #[error("{role} {id:?}: position {position:?} has a coordinate beyond ±{limit_m} m")]
-    OutOfRange {
-        /// Input list.
-        role: Role,
-        /// The entity's id.
-        id: String,
-        /// The position given.
-        position: [f64; 3],
-        /// The bound, [`MAX_ABS_COORDINATE_M`].
-        limit_m: f64,
-    },
-    /// The id occurred earlier in the same list; only the first occurrence
-    /// is considered.
-    #[error("{role} {id:?}: duplicate id, only its first occurrence is used")]
-    DuplicateId {
-        /// Input list.
-        role: Role,
-        /// The repeated id.
-        id: String,
-    },
-}
-
-/// The cluster one UGV follows.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ClusterAssignment {
-    /// The UGV's id.
-    pub ugv: String,
-    /// The centroid of `members`' current positions, or the UGV's own
-    /// position when `members` is empty.
-    pub centre: Vec3,
-    /// Ids of the UAVs in the cluster, sorted.
-    pub members: Vec<String>,
-    /// Index of the cluster within this update's partition. Two UGVs with
-    /// the same index share a cluster (possible only under the thesis
-    /// rule). Indices carry no meaning from one update to the next.
-    pub cluster: usize,
-}
-
-/// The outcome of one [`Clusterer::update`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct ClusterUpdate {
-    /// One per accepted UGV, in input order.
-    pub assignments: Vec<ClusterAssignment>,
-    /// The UGV → member-set map changed (see the module docs); always true
-    /// on the first update and after the UGV set changed.
-    pub reconfigured: bool,
-    /// `E_m` of the current (repaired) configuration, metres; `+∞` when
-    /// there is none (first update, changed UGV set); 0 with no UGVs.
-    pub e_maintain: f64,
-    /// `E_c` of the alternative configuration, metres; 0 with no UGVs.
-    pub e_change: f64,
-    /// Inertia of the adopted configuration: Σ over UAVs of the squared
-    /// distance to their cluster's centroid, m²; 0 with no UGVs.
-    pub inertia: f64,
-    /// Sorted ids of accepted UAVs that no UGV follows: the members of
-    /// clusters left unfollowed by the thesis rule, or every UAV when there
-    /// are no UGVs. Always empty under the stable rule with UGVs present.
-    pub unassigned: Vec<String>,
-    /// Inputs skipped, in input order (UGVs first, then UAVs).
-    pub rejected: Vec<InputError>,
-}
 
 /// A configuration carried from one update to the next, by id.
 #[derive(Clone, Debug)]

@@ -445,10 +445,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     result?;
     let target_us = u32::try_from(dt.as_micros()).unwrap_or(u32::MAX);
     let timing = timing::Timing {
-        mode: match options.mode {
-            MeshMode::Lockstep => "lockstep",
-            MeshMode::Realtime => "realtime",
-        },
+        mode: options.mode,
         agents: scenario.agents().len(),
         ticks,
         wall_s,
@@ -459,7 +456,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         },
         realtime: matches!(options.mode, MeshMode::Realtime).then(|| periods.report(target_us)),
     };
-    let timing_path = out.join("timing.json");
+    let timing_path = out.join(timing::TIMING_JSON);
     let text = serde_json::to_string_pretty(&timing).context("encoding timing.json")?;
     std::fs::write(&timing_path, text + "\n")
         .with_context(|| format!("cannot write {}", timing_path.display()))?;

@@ -3,8 +3,9 @@
 
 use super::*;
 
-/// Lockstep or realtime.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Lockstep or realtime (`"lockstep"` / `"realtime"` in `timing.json`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum MeshMode {
     /// Deterministic, one tick at a time.
     Lockstep,

@@ -257,8 +257,27 @@ pub(super) fn stall_message(
     let first = no_pose.iter().chain(waiting).next();
     if let Some(log) = first.and_then(|id| children.log_of(id)) {
         text.push_str(&format!("; see {}", log.display()));
+        // What the agent says it waits for (its lockstep warning names the
+        // missing poses or the assignment), so the error alone tells.
+        if let Some(line) = last_waiting_line(log) {
+            text.push_str(&format!("; it last logged: {line}"));
+        }
     }
     text
+}
+
+/// The last `lockstep: still waiting` line of an agent's log, trimmed.
+fn last_waiting_line(log: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(log).ok()?;
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.contains("lockstep: still waiting"))?;
+    let line = line.trim();
+    Some(match line.char_indices().nth(600) {
+        Some((cut, _)) => format!("{}...", &line[..cut]),
+        None => line.to_string(),
+    })
 }
 
 /// The law's terms as a telemetry sample carries them.

@@ -9,11 +9,14 @@
 //! reader can recompute them from a telemetry recording.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+use super::MeshMode;
 
 /// Loop-timing statistics of one agent (or of the whole fleet).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LoopStats {
     /// Period samples used (the first sample of each process and zero
     /// periods are left out: they measure start-up, not the loop).
@@ -104,7 +107,7 @@ impl PeriodLog {
 }
 
 /// The realtime section of `timing.json`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RealtimeTiming {
     /// Every agent's samples together.
     pub fleet: Option<LoopStats>,
@@ -112,11 +115,11 @@ pub struct RealtimeTiming {
     pub agents: BTreeMap<String, LoopStats>,
 }
 
-/// `timing.json`.
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// `timing.json` ([`Timing::read`] reads it back).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Timing {
     /// `lockstep` or `realtime`.
-    pub mode: &'static str,
+    pub mode: MeshMode,
     /// Agents in the scenario.
     pub agents: usize,
     /// Ticks simulated.
@@ -129,6 +132,26 @@ pub struct Timing {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub realtime: Option<RealtimeTiming>,
 }
+
+impl Timing {
+    /// Reads `<dir>/timing.json`.
+    pub fn read(dir: &Path) -> Result<Timing, crate::run_folder::ReadError> {
+        let path = dir.join(TIMING_JSON);
+        let text =
+            std::fs::read_to_string(&path).map_err(|error| crate::run_folder::ReadError::Io {
+                path: path.clone(),
+                error,
+            })?;
+        serde_json::from_str(&text).map_err(|e| crate::run_folder::ReadError::Malformed {
+            path,
+            line: e.line() as u64,
+            reason: e.to_string(),
+        })
+    }
+}
+
+/// The file's name in a mesh run's folder.
+pub const TIMING_JSON: &str = "timing.json";
 
 #[cfg(test)]
 mod tests {

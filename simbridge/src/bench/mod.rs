@@ -21,7 +21,7 @@
 //! criterion benches (`cargo bench --workspace`); docs/benchmarks.md has
 //! both.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -32,7 +32,6 @@ use flockmesh_coordinator::net::{SessionMode, ZenohArgs};
 use flockmesh_schemas::{
     decode, encode, parse_key, AgentId, Cell, FleetName, Header, Keys, Pose, Stamp, Topic,
 };
-use serde::Serialize;
 
 use crate::mesh::{run_mesh, Agents, MeshMode, MeshOptions};
 use crate::runner::RunOptions;
@@ -49,123 +48,12 @@ pub struct BenchOptions {
     pub work_dir: PathBuf,
 }
 
-/// Percentiles of a latency sample (µs).
-#[derive(Clone, Debug, Serialize)]
-pub struct Percentiles {
-    /// Samples.
-    pub n: usize,
-    /// Median.
-    pub p50_us: f64,
-    /// 99th percentile.
-    pub p99_us: f64,
-}
+mod report;
 
-fn percentiles(mut v: Vec<u64>) -> Percentiles {
-    v.sort_unstable();
-    let at = |q: f64| {
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        let i = ((v.len() as f64 - 1.0) * q).round() as usize;
-        v[i] as f64 / 1e3
-    };
-    Percentiles {
-        n: v.len(),
-        p50_us: at(0.5),
-        p99_us: at(0.99),
-    }
-}
-
-/// Pose publish → the receiving loop has it, against raw Zenoh.
-#[derive(Clone, Debug, Serialize)]
-pub struct Latency {
-    /// Raw put → subscriber callback.
-    pub raw: Percentiles,
-    /// Pose publish → in the receiving agent loop's neighbour table.
-    pub mesh: Percentiles,
-    /// mesh p50 / raw p50.
-    pub ratio_p50: f64,
-    /// mesh p99 / raw p99.
-    pub ratio_p99: f64,
-}
-
-/// One fleet size of the fan-in figure.
-#[derive(Clone, Debug, Serialize)]
-pub struct FanInRow {
-    /// Fleet size.
-    pub n: usize,
-    /// Flat layout: poses received per agent per tick (mean over agents).
-    pub flat_mean: f64,
-    /// Sharded layout, mean over agents.
-    pub sharded_mean: f64,
-    /// Sharded layout, the busiest agent.
-    pub sharded_max: f64,
-}
-
-/// The fan-in figure: rows and log-log slopes.
-#[derive(Clone, Debug, Serialize)]
-pub struct FanIn {
-    /// Group centres' spacing (m); groups of four UAVs 0.5 m apart.
-    pub group_spacing_m: f64,
-    /// Cell size (m).
-    pub cell_m: f64,
-    /// One row per fleet size.
-    pub rows: Vec<FanInRow>,
-    /// Slope of log(flat mean) against log(N), first to last size.
-    pub slope_flat: f64,
-    /// Same for the sharded mean.
-    pub slope_sharded_mean: f64,
-    /// Same for the sharded maximum.
-    pub slope_sharded_max: f64,
-    /// The sharded mean's slope over the sizes from 50 on, once the fleet
-    /// is larger than one neighbourhood (9 cells of 4 m hold 36 UAVs).
-    pub slope_sharded_mean_from_50: f64,
-    /// Same for the sharded maximum.
-    pub slope_sharded_max_from_50: f64,
-}
-
-/// One lockstep mesh run.
-#[derive(Clone, Debug, Serialize)]
-pub struct LockstepRow {
-    /// Agents.
-    pub n: usize,
-    /// Ticks run.
-    pub ticks: u64,
-    /// Ticks per wall second.
-    pub ticks_per_s: f64,
-    /// `ticks_per_s · dt` (dt = 20 ms).
-    pub real_time_factor: f64,
-}
-
-/// One agent's cost in a realtime run.
-#[derive(Clone, Debug, Serialize)]
-pub struct AgentCost {
-    /// Its neighbours (all within r).
-    pub neighbours: usize,
-    /// Control rate (Hz).
-    pub rate_hz: f64,
-    /// Largest resident set seen (MB).
-    pub rss_max_mb: f64,
-    /// CPU time over wall time while flying, percent of one core.
-    pub cpu_percent: f64,
-    /// Wall seconds measured over.
-    pub measured_s: f64,
-}
-
-/// Everything `bench` measured.
-#[derive(Clone, Debug, Serialize)]
-pub struct BenchReport {
-    /// Quick mode.
-    pub quick: bool,
-    /// Latency.
-    pub latency: Latency,
-    /// Fan-in.
-    pub fan_in: FanIn,
-    /// Lockstep throughput.
-    pub lockstep: Vec<LockstepRow>,
-    /// Agent cost.
-    pub agent: AgentCost,
-}
+use report::percentiles;
+pub use report::{
+    table, AgentCost, BenchReport, FanIn, FanInRow, Latency, LockstepRow, Percentiles,
+};
 
 /// Runs every part.
 pub fn run(options: &BenchOptions) -> Result<BenchReport> {
@@ -536,26 +424,13 @@ fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<Lockst
     mesh.ready_timeout = Duration::from_secs(120);
     mesh.tick_timeout = Duration::from_secs(30);
     run_mesh(&scenario, &mesh)?;
-    let timing = read_json(&dir.join("timing.json"))?;
-    let field = |name: &str| {
-        timing[name]
-            .as_f64()
-            .ok_or_else(|| anyhow!("{}: no number `{name}`", dir.join("timing.json").display()))
-    };
-    let ticks = field("ticks")? as u64;
-    let tps = field("ticks_per_s")?;
+    let timing = crate::mesh::timing::Timing::read(&dir)?;
     Ok(LockstepRow {
         n,
-        ticks,
-        ticks_per_s: tps,
-        real_time_factor: tps * 0.02,
+        ticks: timing.ticks,
+        ticks_per_s: timing.ticks_per_s,
+        real_time_factor: timing.ticks_per_s * 0.02,
     })
-}
-
-fn read_json(path: &Path) -> Result<serde_json::Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("parsing {}", path.display()))
 }
 
 /// (rss kB, utime + stime in clock ticks) of `pid` from /proc.
@@ -635,56 +510,6 @@ fn agent_cost(options: &BenchOptions, seconds: f64) -> Result<AgentCost> {
         cpu_percent: cpu,
         measured_s: wall,
     })
-}
-
-/// The report as a Markdown table (one row per figure, with its goal).
-pub fn table(r: &BenchReport) -> String {
-    let l = &r.latency;
-    let f = &r.fan_in;
-    let mut s =
-        String::from("| figure | measured | reference | ratio | goal |\n|---|---|---|---|---|\n");
-    s.push_str(&format!(
-        "| latency p50, pose → neighbour loop (loopback, via router) | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | ≤ 1.3 |\n",
-        l.mesh.p50_us, l.raw.p50_us, l.ratio_p50
-    ));
-    s.push_str(&format!(
-        "| latency p99 | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | < 1000 µs |\n",
-        l.mesh.p99_us, l.raw.p99_us, l.ratio_p99
-    ));
-    for row in &f.rows {
-        s.push_str(&format!(
-            "| fan-in N = {}: poses per agent per tick, sharded mean / max | {:.1} / {:.1} | flat {:.1} | {:.3} | flat in N |\n",
-            row.n,
-            row.sharded_mean,
-            row.sharded_max,
-            row.flat_mean,
-            row.sharded_mean / row.flat_mean
-        ));
-    }
-    s.push_str(&format!(
-        "| fan-in log-log slope over all N, sharded mean / max | {:.2} / {:.2} | flat {:.2} | – | ≤ 0.1 |\n",
-        f.slope_sharded_mean, f.slope_sharded_max, f.slope_flat
-    ));
-    s.push_str(&format!(
-        "| fan-in log-log slope from N = 50, sharded mean / max | {:.2} / {:.2} | – | – | ≤ 0.1 |\n",
-        f.slope_sharded_mean_from_50, f.slope_sharded_max_from_50
-    ));
-    for row in &r.lockstep {
-        s.push_str(&format!(
-            "| lockstep mesh N = {} ({} ticks) | {:.1} ticks/s | 50 ticks/s (real time) | {:.2}× real time | ≥ 1× at N = 200 |\n",
-            row.n, row.ticks, row.ticks_per_s, row.real_time_factor
-        ));
-    }
-    let a = &r.agent;
-    s.push_str(&format!(
-        "| one agent, {} neighbours at {} Hz: RSS | {:.1} MB | – | – | ≤ 30 MB |\n",
-        a.neighbours, a.rate_hz, a.rss_max_mb
-    ));
-    s.push_str(&format!(
-        "| one agent: CPU ({:.0} s) | {:.1} % of a core | – | – | ≤ 5 % (a Pi) |\n",
-        a.measured_s, a.cpu_percent
-    ));
-    s
 }
 
 #[cfg(test)]
