@@ -136,17 +136,7 @@ pub struct Timing {
 impl Timing {
     /// Reads `<dir>/timing.json`.
     pub fn read(dir: &Path) -> Result<Timing, crate::run_folder::ReadError> {
-        let path = dir.join(TIMING_JSON);
-        let text =
-            std::fs::read_to_string(&path).map_err(|error| crate::run_folder::ReadError::Io {
-                path: path.clone(),
-                error,
-            })?;
-        serde_json::from_str(&text).map_err(|e| crate::run_folder::ReadError::Malformed {
-            path,
-            line: e.line() as u64,
-            reason: e.to_string(),
-        })
+        crate::run_folder::read_json(&dir.join(TIMING_JSON))
     }
 }
 

@@ -77,12 +77,12 @@ pub(super) struct RunData {
     pub(super) clusters: Vec<ClusterTrack>,
     /// Desired distance of every UAV pair `(i, j)`, `i < j` in agent order.
     pub(super) desired: BTreeMap<(usize, usize), f64>,
-    pub(super) d_obs_uav: Option<f64>,
+    pub(super) d_obs_uav: f64,
     pub(super) d_ugv: Option<f64>,
     pub(super) ugv_angle_deg: Option<f64>,
     /// `[safety]` per kind: `(enabled, separation_m)`.
-    pub(super) safety_uav: Option<(bool, f64)>,
-    pub(super) safety_ugv: Option<(bool, f64)>,
+    pub(super) safety_uav: (bool, f64),
+    pub(super) safety_ugv: (bool, f64),
     /// The metrics' time series as the run recorded them.
     pub(super) series: Vec<SeriesRow>,
 }
@@ -116,7 +116,7 @@ impl RunData {
             at.sort_by(|a, b| a.0.total_cmp(&b.0));
             Goal { at }
         });
-        let safety = |s: &flockmesh_agent::safety::SafetyParams| Some((s.enabled, s.separation_m));
+        let safety = |s: &flockmesh_agent::safety::SafetyParams| (s.enabled, s.separation_m);
         Ok(RunData {
             name: r.scenario.name.clone(),
             t,
@@ -129,7 +129,7 @@ impl RunData {
             }),
             clusters: cluster_tracks(&folder.clusters),
             desired,
-            d_obs_uav: Some(r.gains.uav.d_obs),
+            d_obs_uav: r.gains.uav.d_obs,
             d_ugv: r.ugv.as_ref().map(|u| u.d_ugv),
             ugv_angle_deg: r.ugv.as_ref().map(|u| u.angle_deg),
             safety_uav: safety(&r.safety.uav),

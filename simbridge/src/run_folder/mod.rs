@@ -24,8 +24,8 @@ mod read;
 mod write;
 
 pub use read::{
-    read_clusters, read_events, read_obstacles, read_resolved, read_series, read_trajectory,
-    ClusterRow, ObstacleRow, ReadError, RunFolder, SeriesRow, TrajectoryRow,
+    read_clusters, read_events, read_json, read_obstacles, read_resolved, read_series,
+    read_trajectory, ClusterRow, ObstacleRow, ReadError, RunFolder, SeriesRow, TrajectoryRow,
 };
 pub use write::{
     write_cluster_rows, write_events, write_obstacle_rows, write_run, write_series,

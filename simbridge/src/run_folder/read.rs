@@ -196,6 +196,12 @@ impl RunFolder {
 
 /// Reads `resolved.json`.
 pub fn read_resolved(path: &Path) -> Result<ResolvedScenario, ReadError> {
+    read_json(path)
+}
+
+/// Reads one JSON file of the folder into `T` (`resolved.json`, a mesh
+/// run's `timing.json`).
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ReadError> {
     let text = std::fs::read_to_string(path).map_err(io(path))?;
     serde_json::from_str(&text).map_err(|e| malformed(path, e.line() as u64, e.to_string()))
 }

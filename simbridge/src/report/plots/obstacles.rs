@@ -57,17 +57,11 @@ pub(in crate::report) fn plot_obstacles(run: &RunData, path: &Path) -> Result<()
             });
         }
     }
-    let references: Vec<Series> = run
-        .d_obs_uav
-        .map(|d| reference(format!("d_obs = {d:.3} m"), SAFETY, d, t_max))
-        .into_iter()
-        .chain(std::iter::once(reference(
-            "surface".to_string(),
-            LIGHT_GREY,
-            0.0,
-            t_max,
-        )))
-        .collect();
+    let d = run.d_obs_uav;
+    let references = vec![
+        reference(format!("d_obs = {d:.3} m"), SAFETY, d, t_max),
+        reference("surface".to_string(), LIGHT_GREY, 0.0, t_max),
+    ];
     series_chart(
         &chart_area,
         &format!("{}: distance to obstacle surface", run.name),

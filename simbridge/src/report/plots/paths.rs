@@ -18,7 +18,7 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
     for o in &run.obstacles {
         if let ObstacleShape::Sphere { radius } = o.shape {
             // The d_obs ring too, so it is drawn whole.
-            let reach = radius + run.d_obs_uav.unwrap_or(0.0);
+            let reach = radius + run.d_obs_uav;
             for &(_, c) in &o.at {
                 xs.extend([c[0] - reach, c[0] + reach]);
                 ys.extend([c[1] - reach, c[1] + reach]);
@@ -135,16 +135,14 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
                             BLACK.stroke_width(1),
                         )))
                         .map_err(draw_err)?;
-                    if let Some(d_obs) = run.d_obs_uav {
-                        chart
-                            .draw_series(DashedLineSeries::new(
-                                circle(*c, radius + d_obs),
-                                5,
-                                5,
-                                SAFETY.stroke_width(1),
-                            ))
-                            .map_err(draw_err)?;
-                    }
+                    chart
+                        .draw_series(DashedLineSeries::new(
+                            circle(*c, radius + run.d_obs_uav),
+                            5,
+                            5,
+                            SAFETY.stroke_width(1),
+                        ))
+                        .map_err(draw_err)?;
                 }
                 if many && stops.len() <= 12 {
                     // Label each stop with the times the obstacle arrived
@@ -192,9 +190,7 @@ pub(in crate::report) fn plot_paths(run: &RunData, path: &Path) -> Result<()> {
     }
     if any_obstacle {
         legend.push(("obstacle".to_string(), Sample::Patch(OBSTACLE_FILL)));
-        if run.d_obs_uav.is_some() {
-            legend.push(("surface + d_obs".to_string(), Sample::Line(SAFETY, true)));
-        }
+        legend.push(("surface + d_obs".to_string(), Sample::Line(SAFETY, true)));
     }
     if any_wall {
         legend.push(("wall".to_string(), Sample::Line(BLACK, false)));

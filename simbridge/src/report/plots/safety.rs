@@ -19,7 +19,7 @@ pub(in crate::report) fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
     let mut corrections = Vec::new();
     let mut references = Vec::new();
     let mut enabled = Vec::new();
-    for (name, members, safety, c) in kinds {
+    for (name, members, (on, sep), c) in kinds {
         if members.is_empty() {
             continue;
         }
@@ -38,18 +38,16 @@ pub(in crate::report) fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
                 dashed: false,
                 points,
             });
-            if let Some((_, sep)) = safety {
-                if !references
-                    .iter()
-                    .any(|r: &Series| (r.points[0].1 - sep).abs() < 1e-9)
-                {
-                    references.push(reference(
-                        format!("separation {sep:.2} m"),
-                        SAFETY,
-                        sep,
-                        t_max,
-                    ));
-                }
+            if !references
+                .iter()
+                .any(|r: &Series| (r.points[0].1 - sep).abs() < 1e-9)
+            {
+                references.push(reference(
+                    format!("separation {sep:.2} m"),
+                    SAFETY,
+                    sep,
+                    t_max,
+                ));
             }
         }
         let points = ticks
@@ -69,9 +67,7 @@ pub(in crate::report) fn plot_safety(run: &RunData, path: &Path) -> Result<()> {
             dashed: false,
             points,
         });
-        if let Some((on, _)) = safety {
-            enabled.push(format!("{name} filter {}", if on { "on" } else { "off" }));
-        }
+        enabled.push(format!("{name} filter {}", if on { "on" } else { "off" }));
     }
     let state = if enabled.is_empty() {
         String::new()
