@@ -97,4 +97,25 @@ pub mod limits {
     pub const MAX_CLUSTER_MEMBERS: usize = 4096;
     /// [`Telemetry::neighbours`](crate::Telemetry::neighbours).
     pub const MAX_NEIGHBOURS: usize = 4096;
+
+    // Physical bounds: what a fleet's numbers can mean. A finite value
+    // far beyond them (a goal at 1e160 m) is as wrong as a NaN and does as
+    // much harm (the law's sums lose every other term), so the wire, the
+    // scenario files, the agent configs and the mission commands refuse it
+    // alike, naming the field.
+
+    /// Any coordinate of a position (a pose, a robot state, a goal, a
+    /// waypoint, an obstacle's centre, a wall's point, a geofence), in
+    /// metres from the fleet's origin, per axis: 10 km, far past any radio
+    /// range a fleet flies in.
+    pub const MAX_POSITION_M: f64 = 10_000.0;
+    /// Any component of a velocity, in m/s: 100 m/s, ten times what a
+    /// Crazyflie or an omni-wheel UGV can do.
+    pub const MAX_SPEED_M_S: f64 = 100.0;
+    /// Any length (an obstacle's radius, a range, a distance), in metres:
+    /// 10 km.
+    pub const MAX_LENGTH_M: f64 = 10_000.0;
+    /// The smallest norm a direction (a wall's normal) may have before it is
+    /// normalised: below it the direction is noise, not a direction.
+    pub const MIN_DIRECTION_NORM: f64 = 1e-6;
 }
