@@ -10,7 +10,7 @@ import re
 import struct
 
 ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
-WIRE_VERSION = "v3"
+WIRE_VERSION = "v4"
 
 
 class Reader:

@@ -26,5 +26,6 @@ pub mod clustering;
 pub mod election;
 pub mod mission;
 pub mod net;
+pub mod seal;
 pub mod service;
 pub mod status;

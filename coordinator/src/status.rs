@@ -236,6 +236,7 @@ mod tests {
             loop_period_us: 0,
             compute_us: 0,
             dropped_samples: 0,
+            drops: Vec::new(),
             assignment: follows.map(|(term, l)| AssignmentRef {
                 term,
                 leader: id(l),

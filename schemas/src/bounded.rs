@@ -106,6 +106,8 @@ bounded_vecs! {
     members => limits::MAX_CLUSTER_MEMBERS;
     /// `Telemetry.neighbours`.
     neighbours => limits::MAX_NEIGHBOURS;
+    /// `Telemetry.drops`.
+    drops => limits::MAX_DROP_ROWS;
     /// `SimClock.roster` (as many agents as a neighbour list may name).
     roster => limits::MAX_NEIGHBOURS;
 }

@@ -7,7 +7,7 @@
 //! keys), so the key shape is defined in one place and tested against
 //! Zenoh's own key-expression parser.
 //!
-//! | builder | key (after `flockmesh/v3/<fleet>/`) | payload |
+//! | builder | key (after `flockmesh/v4/<fleet>/`) | payload |
 //! |---|---|---|
 //! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
 //! | [`Keys::cell_pose`] | `pose/<cx>/<cy>/<id>` | [`Pose`](crate::Pose), sharded layout |
@@ -43,7 +43,7 @@ pub const KEY_ROOT: &str = "flockmesh";
 
 /// The wire version chunk. Bump it with any change of a message layout
 /// (field order, field type, variant order) or of a key's shape.
-pub const WIRE_VERSION: &str = "v3";
+pub const WIRE_VERSION: &str = "v4";
 
 /// A cell of the horizontal pose grid: `(⌊x / s⌋, ⌊y / s⌋)` for cell
 /// size `s` (m). Heights are not sharded: fleets spread over the ground,
@@ -152,6 +152,26 @@ pub enum Topic {
 }
 
 impl Topic {
+    /// The agent a key of this topic names, if any: whom a sample on it
+    /// claims to be from (a pose, a state, a command, telemetry) or about.
+    pub fn agent(&self) -> Option<&AgentId> {
+        match self {
+            Topic::Pose { id }
+            | Topic::CellPose { id, .. }
+            | Topic::RobotState { id }
+            | Topic::RobotCmd { id }
+            | Topic::Candidate { id }
+            | Topic::Telemetry { id }
+            | Topic::Alive { id } => Some(id),
+            Topic::Goal
+            | Topic::Obstacles
+            | Topic::Obstacle { .. }
+            | Topic::Assignment
+            | Topic::Estop
+            | Topic::SimClock => None,
+        }
+    }
+
     /// The [`Message::NAME`](crate::Message::NAME) of the payload on this
     /// topic, or `None` for a liveliness token.
     pub fn payload(&self) -> Option<&'static str> {
@@ -209,7 +229,7 @@ pub enum KeyError {
     UnknownTopic {
         /// The key (truncated for display).
         key: String,
-        /// The part after `flockmesh/v3/<fleet>/`.
+        /// The part after `flockmesh/v4/<fleet>/`.
         rest: String,
     },
     /// A cell chunk of a sharded pose key is not a decimal i32.
@@ -264,7 +284,7 @@ impl Keys {
         &self.fleet
     }
 
-    /// `flockmesh/v3/<fleet>`, the prefix of every key of the fleet.
+    /// `flockmesh/v4/<fleet>`, the prefix of every key of the fleet.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
@@ -495,31 +515,31 @@ mod tests {
     fn builders_spell_the_documented_keys() {
         let k = keys();
         let id = AgentId::new("uav-1").unwrap();
-        assert_eq!(k.prefix(), "flockmesh/v3/lund");
-        assert_eq!(k.pose(&id), "flockmesh/v3/lund/pose/uav-1");
-        assert_eq!(k.robot_state(&id), "flockmesh/v3/lund/robot/uav-1/state");
-        assert_eq!(k.robot_cmd(&id), "flockmesh/v3/lund/robot/uav-1/cmd");
-        assert_eq!(k.goal(), "flockmesh/v3/lund/goal");
-        assert_eq!(k.obstacles(), "flockmesh/v3/lund/obstacles");
+        assert_eq!(k.prefix(), "flockmesh/v4/lund");
+        assert_eq!(k.pose(&id), "flockmesh/v4/lund/pose/uav-1");
+        assert_eq!(k.robot_state(&id), "flockmesh/v4/lund/robot/uav-1/state");
+        assert_eq!(k.robot_cmd(&id), "flockmesh/v4/lund/robot/uav-1/cmd");
+        assert_eq!(k.goal(), "flockmesh/v4/lund/goal");
+        assert_eq!(k.obstacles(), "flockmesh/v4/lund/obstacles");
         let ob = ObstacleId::new("pillar").unwrap();
-        assert_eq!(k.obstacle(&ob), "flockmesh/v3/lund/obstacle/pillar");
-        assert_eq!(k.candidate(&id), "flockmesh/v3/lund/coord/candidate/uav-1");
-        assert_eq!(k.assignment(), "flockmesh/v3/lund/coord/assignment");
-        assert_eq!(k.estop(), "flockmesh/v3/lund/estop");
-        assert_eq!(k.telemetry(&id), "flockmesh/v3/lund/telemetry/uav-1");
-        assert_eq!(k.sim_clock(), "flockmesh/v3/lund/sim/clock");
-        assert_eq!(k.all_poses(), "flockmesh/v3/lund/pose/**");
+        assert_eq!(k.obstacle(&ob), "flockmesh/v4/lund/obstacle/pillar");
+        assert_eq!(k.candidate(&id), "flockmesh/v4/lund/coord/candidate/uav-1");
+        assert_eq!(k.assignment(), "flockmesh/v4/lund/coord/assignment");
+        assert_eq!(k.estop(), "flockmesh/v4/lund/estop");
+        assert_eq!(k.telemetry(&id), "flockmesh/v4/lund/telemetry/uav-1");
+        assert_eq!(k.sim_clock(), "flockmesh/v4/lund/sim/clock");
+        assert_eq!(k.all_poses(), "flockmesh/v4/lund/pose/**");
         let c = Cell { x: -3, y: 12 };
-        assert_eq!(k.cell_pose(c, &id), "flockmesh/v3/lund/pose/-3/12/uav-1");
-        assert_eq!(k.cell_poses(c), "flockmesh/v3/lund/pose/-3/12/*");
-        assert_eq!(k.all_robot_states(), "flockmesh/v3/lund/robot/*/state");
-        assert_eq!(k.all_robot_cmds(), "flockmesh/v3/lund/robot/*/cmd");
-        assert_eq!(k.all_obstacles(), "flockmesh/v3/lund/obstacle/*");
-        assert_eq!(k.all_candidates(), "flockmesh/v3/lund/coord/candidate/*");
-        assert_eq!(k.all_telemetry(), "flockmesh/v3/lund/telemetry/*");
-        assert_eq!(k.alive(&id), "flockmesh/v3/lund/alive/uav-1");
-        assert_eq!(k.all_alive(), "flockmesh/v3/lund/alive/*");
-        assert_eq!(k.fleet_wildcard(), "flockmesh/v3/lund/**");
+        assert_eq!(k.cell_pose(c, &id), "flockmesh/v4/lund/pose/-3/12/uav-1");
+        assert_eq!(k.cell_poses(c), "flockmesh/v4/lund/pose/-3/12/*");
+        assert_eq!(k.all_robot_states(), "flockmesh/v4/lund/robot/*/state");
+        assert_eq!(k.all_robot_cmds(), "flockmesh/v4/lund/robot/*/cmd");
+        assert_eq!(k.all_obstacles(), "flockmesh/v4/lund/obstacle/*");
+        assert_eq!(k.all_candidates(), "flockmesh/v4/lund/coord/candidate/*");
+        assert_eq!(k.all_telemetry(), "flockmesh/v4/lund/telemetry/*");
+        assert_eq!(k.alive(&id), "flockmesh/v4/lund/alive/uav-1");
+        assert_eq!(k.all_alive(), "flockmesh/v4/lund/alive/*");
+        assert_eq!(k.fleet_wildcard(), "flockmesh/v4/lund/**");
     }
 
     #[test]
@@ -536,13 +556,13 @@ mod tests {
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v3"),
+            parse_key("flockmesh/v4"),
             Err(KeyError::BadFleet {
                 source: IdError::Empty { .. },
                 ..
             })
         ));
-        let err = parse_key("flockmesh/v3/lund/pose/*").unwrap_err();
+        let err = parse_key("flockmesh/v4/lund/pose/*").unwrap_err();
         assert!(
             matches!(
                 &err,
@@ -554,22 +574,22 @@ mod tests {
             "{err}"
         );
         assert_eq!(
-            parse_key("flockmesh/v3/lund/pose/a/b"),
+            parse_key("flockmesh/v4/lund/pose/a/b"),
             Err(KeyError::UnknownTopic {
-                key: "flockmesh/v3/lund/pose/a/b".into(),
+                key: "flockmesh/v4/lund/pose/a/b".into(),
                 rest: "pose/a/b".into()
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v3/lund"),
+            parse_key("flockmesh/v4/lund"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v3/lund/goal/"),
+            parse_key("flockmesh/v4/lund/goal/"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v3/lund/robot/x/odom"),
+            parse_key("flockmesh/v4/lund/robot/x/odom"),
             Err(KeyError::UnknownTopic { .. })
         ));
     }
@@ -617,7 +637,7 @@ mod tests {
         let parsed = parse_key(&k.cell_pose(c, &id)).unwrap();
         assert_eq!(parsed.topic, Topic::CellPose { cell: c, id });
         for bad in ["+1", "01", "1.5", "x", "99999999999"] {
-            let key = format!("flockmesh/v3/lund/pose/{bad}/0/uav1");
+            let key = format!("flockmesh/v4/lund/pose/{bad}/0/uav1");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::BadCell { chunk, .. } if chunk == bad),

@@ -15,7 +15,8 @@
 //!   the first problem, e.g. `Assignment.clusters[2].centre[1]: not finite
 //!   (NaN)`. It never panics on hostile input.
 //! * [`keys`]: the key expression of every topic, and their parser.
-//! * [`reject`]: the counter that decides when a rejected sample is logged.
+//! * [`reject`]: the counter that decides when a rejected sample is logged;
+//!   [`DropReason`] and [`DropCount`], what a receiver reports of its drops.
 //! * [`limits`]: the protocol's bounds.
 //!
 //! The byte layout, for non-Rust clients, is in this crate's `README.md`;
@@ -35,7 +36,7 @@
 //!     yaw_rad: 1.5,
 //! };
 //! let bytes = encode(&pose)?;
-//! assert_eq!(keys.pose(&me), "flockmesh/v3/lund/pose/uav-1");
+//! assert_eq!(keys.pose(&me), "flockmesh/v4/lund/pose/uav-1");
 //! assert_eq!(decode::<Pose>(&bytes)?, pose);
 //!
 //! // A NaN never reaches the wire, and the error names the field.
@@ -47,6 +48,7 @@
 
 mod bounded;
 mod de;
+mod drops;
 mod error;
 mod id;
 mod messages;
@@ -56,6 +58,7 @@ mod wire;
 pub mod keys;
 pub mod reject;
 
+pub use drops::{DropCount, DropReason};
 pub use error::{DecodeError, DecodeErrorKind, EncodeError};
 pub use id::{AgentId, FleetName, IdError, ObstacleId};
 pub use keys::{parse_key, Cell, KeyError, Keys, ParsedKey, Topic};
@@ -97,6 +100,9 @@ pub mod limits {
     pub const MAX_CLUSTER_MEMBERS: usize = 4096;
     /// [`Telemetry::neighbours`](crate::Telemetry::neighbours).
     pub const MAX_NEIGHBOURS: usize = 4096;
+    /// [`Telemetry::drops`](crate::Telemetry::drops): rows of (reason,
+    /// sender) drop counts; a receiver past it sums the rest per reason.
+    pub const MAX_DROP_ROWS: usize = 64;
 
     // Physical bounds: what a fleet's numbers can mean. A finite value
     // far beyond them (a goal at 1e160 m) is as wrong as a NaN and does as

@@ -15,12 +15,13 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bounded;
+use crate::drops::DropCount;
 use crate::id::{AgentId, ObstacleId};
 use crate::limits;
 use crate::validate::Violation;
 use crate::validate::{
-    finite, max_len, non_negative, non_zero_vec3, positive, vec3, Check, Path, Unique,
-    ValidationError,
+    direction, finite, length, max_len, non_negative, position, positive, vec3, velocity, Check,
+    Path, Unique, ValidationError,
 };
 
 /// When a message was produced.
@@ -317,11 +318,16 @@ pub struct Telemetry {
     pub loop_period_us: u32,
     /// Time this step took to compute, microseconds.
     pub compute_us: u32,
-    /// Samples dropped as malformed so far (see [`reject`](crate::reject)).
+    /// Samples dropped so far, for any reason: the sum of `drops`.
     pub dropped_samples: u64,
     /// UGVs: the assignment this step followed, by its epoch (fencing makes
     /// it non-decreasing); `None` for UAVs and before the first one.
     pub assignment: Option<AssignmentRef>,
+    /// Every sample this agent dropped so far, per reason and claimed
+    /// sender, at most [`MAX_DROP_ROWS`](crate::limits::MAX_DROP_ROWS) rows
+    /// (the last rows sum the senders past the bound per reason).
+    #[serde(deserialize_with = "bounded::drops")]
+    pub drops: Vec<DropCount>,
 }
 
 /// Which assignment: its term and leader (the fencing epoch).
@@ -403,12 +409,14 @@ macro_rules! message {
 }
 
 message!(Pose, |m, path| {
-    vec3s(&path, &[("q", &m.q), ("p", &m.p)])?;
+    position(&m.q, &path.field("q"))?;
+    velocity(&m.p, &path.field("p"))?;
     finite(m.yaw_rad, &path.field("yaw_rad"))
 });
 
 message!(RobotState, |m, path| {
-    vec3s(&path, &[("q", &m.q), ("p", &m.p)])?;
+    position(&m.q, &path.field("q"))?;
+    velocity(&m.p, &path.field("p"))?;
     finite(m.yaw_rad, &path.field("yaw_rad"))?;
     finite(m.yaw_rate_rad_s, &path.field("yaw_rate_rad_s"))
 });
@@ -422,7 +430,8 @@ message!(RobotCmd, |m, path| {
             yaw_rate_rad_s,
         } => {
             let v = setpoint.variant("Velocity");
-            vec3s(&v, &[("world", world), ("body", body)])?;
+            velocity(world, &v.field("world"))?;
+            velocity(body, &v.field("body"))?;
             finite(*yaw_rate_rad_s, &v.field("yaw_rate_rad_s"))
         }
         Setpoint::WheelSpeeds { rad_s } => {
@@ -432,7 +441,8 @@ message!(RobotCmd, |m, path| {
 });
 
 message!(Goal, |m, path| {
-    vec3s(&path, &[("q_r", &m.q_r), ("p_r", &m.p_r)])?;
+    position(&m.q_r, &path.field("q_r"))?;
+    velocity(&m.p_r, &path.field("p_r"))?;
     let waypoints = path.field("waypoints");
     max_len(m.waypoints.len(), limits::MAX_WAYPOINTS, &waypoints)?;
     let mut previous: Option<f64> = None;
@@ -449,7 +459,8 @@ message!(Goal, |m, path| {
             }
         }
         previous = Some(w.t_s);
-        vec3s(&wp, &[("q", &w.q), ("p", &w.p)])?;
+        position(&w.q, &wp.field("q"))?;
+        velocity(&w.p, &wp.field("p"))?;
     }
     if let Some(o) = &m.orientation {
         finite(
@@ -471,16 +482,16 @@ message!(Obstacles, |m, path| {
         match &o.shape {
             Shape::Sphere { centre, radius } => {
                 let s = shape.variant("Sphere");
-                vec3(centre, &s.field("centre"))?;
-                positive(*radius, &s.field("radius"))?;
+                position(centre, &s.field("centre"))?;
+                length(*radius, &s.field("radius"))?;
             }
             Shape::Wall { point, normal } => {
                 let w = shape.variant("Wall");
-                vec3(point, &w.field("point"))?;
-                non_zero_vec3(normal, &w.field("normal"))?;
+                position(point, &w.field("point"))?;
+                direction(normal, &w.field("normal"))?;
             }
         }
-        vec3(&o.velocity, &ob.field("velocity"))?;
+        velocity(&o.velocity, &ob.field("velocity"))?;
     }
     Ok(())
 });
@@ -493,7 +504,7 @@ message!(Assignment, |m, path| {
     for (i, c) in m.clusters.iter().enumerate() {
         let cl = list.index(i);
         ugvs.insert(c.ugv.as_str(), &cl.field("ugv"))?;
-        vec3(&c.centre, &cl.field("centre"))?;
+        position(&c.centre, &cl.field("centre"))?;
         let members = cl.field("members");
         max_len(c.members.len(), limits::MAX_CLUSTER_MEMBERS, &members)?;
         for (j, id) in c.members.iter().enumerate() {
@@ -530,7 +541,8 @@ message!(Telemetry, |m, path| {
         m.neighbours.len(),
         limits::MAX_NEIGHBOURS,
         &path.field("neighbours"),
-    )
+    )?;
+    max_len(m.drops.len(), limits::MAX_DROP_ROWS, &path.field("drops"))
 });
 
 message!(SimClock, |m, path| {

@@ -151,6 +151,36 @@ pub enum Violation {
         /// The repeated id.
         id: String,
     },
+    /// A finite number beyond what a physical fleet can mean (see the
+    /// physical bounds in [`limits`](crate::limits)).
+    #[error("{value} is beyond the physical bound ±{bound} {unit}")]
+    OutOfBounds {
+        /// The value.
+        value: f64,
+        /// The bound.
+        bound: f64,
+        /// Its unit (`m`, `m/s`).
+        unit: &'static str,
+    },
+    /// A direction too short to have one.
+    #[error("a direction of norm {norm:e} is too short (at least {min:e})")]
+    TooShort {
+        /// Its norm.
+        norm: f64,
+        /// [`MIN_DIRECTION_NORM`](crate::limits::MIN_DIRECTION_NORM).
+        min: f64,
+    },
+}
+
+impl Violation {
+    /// Whether this is a finite value out of its physical bounds (rather
+    /// than a malformed one): what a receiver counts as implausible.
+    pub fn is_implausible(&self) -> bool {
+        matches!(
+            self,
+            Violation::OutOfBounds { .. } | Violation::TooShort { .. }
+        )
+    }
 }
 
 /// A message field that breaks a rule, with its path.
@@ -201,13 +231,60 @@ pub(crate) fn vec3(value: &[f64; 3], path: &Path<'_>) -> Check {
     Ok(())
 }
 
-pub(crate) fn non_zero_vec3(value: &[f64; 3], path: &Path<'_>) -> Check {
-    vec3(value, path)?;
-    if value.iter().any(|&c| c != 0.0) {
-        Ok(())
-    } else {
-        Err(path.error(Violation::ZeroVector { value: *value }))
+/// Finite and within `±bound` on every axis.
+fn bounded_vec3(value: &[f64; 3], bound: f64, unit: &'static str, path: &Path<'_>) -> Check {
+    for (i, &c) in value.iter().enumerate() {
+        let at = path.index(i);
+        finite(c, &at)?;
+        if c.abs() > bound {
+            return Err(at.error(Violation::OutOfBounds {
+                value: c,
+                bound,
+                unit,
+            }));
+        }
     }
+    Ok(())
+}
+
+/// A position: finite, within [`MAX_POSITION_M`](crate::limits::MAX_POSITION_M) per axis.
+pub(crate) fn position(value: &[f64; 3], path: &Path<'_>) -> Check {
+    bounded_vec3(value, crate::limits::MAX_POSITION_M, "m", path)
+}
+
+/// A velocity: finite, within [`MAX_SPEED_M_S`](crate::limits::MAX_SPEED_M_S) per axis.
+pub(crate) fn velocity(value: &[f64; 3], path: &Path<'_>) -> Check {
+    bounded_vec3(value, crate::limits::MAX_SPEED_M_S, "m/s", path)
+}
+
+/// A length: positive and at most [`MAX_LENGTH_M`](crate::limits::MAX_LENGTH_M).
+pub(crate) fn length(value: f64, path: &Path<'_>) -> Check {
+    positive(value, path)?;
+    let bound = crate::limits::MAX_LENGTH_M;
+    if value > bound {
+        return Err(path.error(Violation::OutOfBounds {
+            value,
+            bound,
+            unit: "m",
+        }));
+    }
+    Ok(())
+}
+
+/// A direction (normalised by the receiver): not zero, not shorter than
+/// [`MIN_DIRECTION_NORM`](crate::limits::MIN_DIRECTION_NORM), its
+/// components within the position bound (so the norm cannot overflow).
+pub(crate) fn direction(value: &[f64; 3], path: &Path<'_>) -> Check {
+    bounded_vec3(value, crate::limits::MAX_POSITION_M, "", path)?;
+    if value.iter().all(|&c| c == 0.0) {
+        return Err(path.error(Violation::ZeroVector { value: *value }));
+    }
+    let norm = value.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let min = crate::limits::MIN_DIRECTION_NORM;
+    if norm < min {
+        return Err(path.error(Violation::TooShort { norm, min }));
+    }
+    Ok(())
 }
 
 pub(crate) fn max_len(len: usize, max: usize, path: &Path<'_>) -> Check {
@@ -288,8 +365,35 @@ mod tests {
         ));
         assert!(positive(1e-300, &root).is_ok());
         assert!(non_negative(0.0, &root).is_ok());
-        assert!(non_zero_vec3(&[0.0, 0.0, -0.0], &root).is_err());
-        assert!(non_zero_vec3(&[0.0, 1e-300, 0.0], &root).is_ok());
+    }
+
+    #[test]
+    fn physical_bounds_are_named() {
+        let goal = Path::root("Goal");
+        let root = goal.field("q_r");
+        assert_eq!(
+            position(&[0.0, 1e160, 0.0], &root).unwrap_err().to_string(),
+            "Goal.q_r[1]: 1e160 is beyond the physical bound ±10000 m"
+        );
+        assert!(position(&[-10_000.0, 10_000.0, 0.0], &root).is_ok());
+        assert!(velocity(&[100.5, 0.0, 0.0], &root)
+            .unwrap_err()
+            .violation
+            .is_implausible());
+        assert!(length(1e-3, &root).is_ok());
+        assert!(length(2e4, &root).is_err());
+        // A wall normal of 1e-300 is noise, not a direction.
+        let err = direction(&[0.0, 1e-300, 0.0], &root).unwrap_err();
+        assert_eq!(
+            err.violation,
+            Violation::TooShort {
+                norm: 1e-300,
+                min: 1e-6
+            }
+        );
+        assert!(direction(&[0.0, 0.0, -0.0], &root).is_err());
+        assert!(direction(&[0.0, 0.0, 1e-3], &root).is_ok());
+        assert!(direction(&[1e200, 0.0, 0.0], &root).is_err());
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! - [`network_effects`]: delay and loss sweeps (docs/network-effects.md).
 
 pub mod bench;
+pub mod drops;
 pub mod grid;
 pub mod mesh;
 pub mod metrics;

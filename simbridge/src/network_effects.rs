@@ -399,6 +399,7 @@ mod tests {
                 }),
                 ..Default::default()
             },
+            drops: Vec::new(),
             checks: Vec::new(),
             all_checks_passed: true,
             series: Default::default(),

@@ -214,6 +214,21 @@ pub enum EventKind {
         /// Its term.
         term: u64,
     },
+    /// A receiver (an agent, or `simbridge`) dropped samples of one reason
+    /// claiming one sender: the first, then each time the count doubled,
+    /// and the final count when the run ended (see `crate::drops`).
+    Dropped {
+        /// The receiver.
+        by: String,
+        /// Why (`malformed`, `implausible`, `out_of_sequence`,
+        /// `stale_clear`, `unsealed`, `table_full`).
+        reason: flockmesh_schemas::DropReason,
+        /// The sender the samples claimed (`null`: none, or the senders
+        /// past the receiver's bound).
+        sender: Option<String>,
+        /// Dropped so far.
+        count: u64,
+    },
     /// The run ended.
     RunFinished {
         /// Ticks simulated.

@@ -35,6 +35,17 @@ impl Formation {
         self.try_desired_distance(gains, i, j).unwrap_or(gains.d)
     }
 
+    /// Whether `id` has a place in this formation: every id in a lattice;
+    /// only the template's ids in a shape. A robot without one (a stranger
+    /// in range) is no α-neighbour: the safety filter still keeps clear of
+    /// it, but it neither pulls on the shape nor makes the law fail.
+    pub fn includes(&self, id: &str) -> bool {
+        match self {
+            Formation::Lattice => true,
+            Formation::Shape { template } => template.contains_key(id),
+        }
+    }
+
     /// Desired distance between `i` and `j`, or
     /// [`LawError::NotInFormation`] when a shape has no point for one of
     /// them, or [`LawError::InvalidFormation`] when the two points coincide

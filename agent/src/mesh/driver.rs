@@ -14,6 +14,7 @@
 
 use std::future::Future;
 
+use flockmesh_coordinator::seal::Seal;
 use flockmesh_schemas::{encode, AgentId, Keys, RobotCmd};
 use zenoh::qos::CongestionControl;
 
@@ -29,8 +30,12 @@ pub trait RobotDriver: Send + Sync {
     fn lockstep_capable(&self) -> bool {
         self.kind() == DriverKind::Sim
     }
-    /// Sends one command to the robot.
-    fn send(&self, cmd: &RobotCmd) -> impl Future<Output = anyhow::Result<()>> + Send;
+    /// Sends one command to the robot, sealed with a launched run's seal.
+    fn send(
+        &self,
+        cmd: &RobotCmd,
+        seal: Option<&Seal>,
+    ) -> impl Future<Output = anyhow::Result<()>> + Send;
 }
 
 /// The Zenoh driver behind both kinds: `robot/<id>/state` in,
@@ -82,10 +87,11 @@ impl RobotDriver for ZenohDriver {
         &self.state_key
     }
 
-    async fn send(&self, cmd: &RobotCmd) -> anyhow::Result<()> {
+    async fn send(&self, cmd: &RobotCmd, seal: Option<&Seal>) -> anyhow::Result<()> {
         let bytes = encode(cmd)?;
         self.publisher
             .put(bytes)
+            .attachment(seal.map(|s| s.as_bytes().to_vec()))
             .await
             .map_err(|e| anyhow::anyhow!("publishing the command: {e}"))
     }

@@ -24,6 +24,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use flockmesh_coordinator::election::StepDownReason;
 use flockmesh_coordinator::net::{unix_nanos, zerr, ZenohArgs};
+use flockmesh_coordinator::seal::Seal;
 use flockmesh_schemas::{encode, parse_key, AgentId, Keys, Topic};
 use tokio::sync::mpsc;
 use tracing::{info, info_span, warn, Instrument as _};
@@ -86,6 +87,8 @@ struct Shell<D: RobotDriver> {
     shards: Option<Shards>,
     telemetry_pub: zenoh::pubsub::Publisher<'static>,
     assignment_pub: Option<zenoh::pubsub::Publisher<'static>>,
+    /// A launched run's seal: attached to the pose, telemetry and command.
+    seal: Option<Seal>,
 }
 
 impl<D: RobotDriver> Shell<D> {
@@ -113,6 +116,7 @@ impl<D: RobotDriver> Shell<D> {
                         None => self
                             .pose_pub
                             .put(bytes)
+                            .attachment(self.seal.as_ref().map(|s| s.as_bytes().to_vec()))
                             .await
                             .map_err(zerr("publishing the pose"))?,
                     }
@@ -123,6 +127,7 @@ impl<D: RobotDriver> Shell<D> {
                         Ok(bytes) => self
                             .telemetry_pub
                             .put(bytes)
+                            .attachment(self.seal.as_ref().map(|s| s.as_bytes().to_vec()))
                             .await
                             .map_err(zerr("publishing telemetry"))?,
                         Err(e) => warn!(%e, "telemetry not encodable"),
@@ -138,7 +143,7 @@ impl<D: RobotDriver> Shell<D> {
                         warn!(%e, "assignment not encodable (too many clusters or members?)")
                     }
                 },
-                Output::Command(cmd) => self.driver.send(&cmd).await?,
+                Output::Command(cmd) => self.driver.send(&cmd, self.seal.as_ref()).await?,
                 Output::Event(e) => self.log(&e),
             }
         }
@@ -155,15 +160,17 @@ impl<D: RobotDriver> Shell<D> {
             }
             Event::Rejected {
                 key,
+                reason,
                 error,
                 sender_total,
                 suppressed,
             } => warn!(
                 key,
+                %reason,
                 %error,
                 total = sender_total,
                 suppressed,
-                "dropping a malformed sample"
+                "dropping a sample"
             ),
             Event::Coord(CoordEvent::Elected { term }) => info!(term, "elected coordinator"),
             Event::Coord(CoordEvent::SteppedDown { term, why }) => {
@@ -236,6 +243,8 @@ async fn run_inner(
     zenoh: &ZenohArgs,
     shutdown: impl Future<Output = ()>,
 ) -> anyhow::Result<RunReport> {
+    // A launched run's processes seal what they say to each other.
+    let seal = Seal::from_env()?;
     let session = zenoh.open().await.context("opening the Zenoh session")?;
     let keys = Keys::new(&config.fleet);
     let id = config.id.clone();
@@ -307,14 +316,27 @@ async fn run_inner(
             continue;
         }
         let tx = sink(source);
+        // Sealed: what only the launcher or a fellow agent of the run may
+        // say (the clock, the robot's state, lockstep poses).
+        let sealed = match source {
+            Source::State | Source::Clock => seal.clone(),
+            Source::Pose if !realtime => seal.clone(),
+            _ => None,
+        };
         let sub = session
             .declare_subscriber(key.clone())
             .callback(move |sample: zenoh::sample::Sample| {
-                tx.send(Arrival::Input(Input::Sample {
-                    source,
-                    key: sample.key_expr().as_str().to_owned(),
-                    bytes: sample.payload().to_bytes().into_owned(),
-                }));
+                let key = sample.key_expr().as_str().to_owned();
+                let attachment = sample.attachment().map(|a| a.to_bytes());
+                let input = match &sealed {
+                    Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
+                    _ => Input::Sample {
+                        source,
+                        key,
+                        bytes: sample.payload().to_bytes().into_owned(),
+                    },
+                };
+                tx.send(Arrival::Input(input));
             })
             .await
             .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
@@ -362,6 +384,7 @@ async fn run_inner(
         assignment_pub,
         id: id.clone(),
         lockstep_timeout: config.lockstep_timeout,
+        seal: seal.clone(),
     };
     let mut node = Node::new(config, shell.now())?;
 

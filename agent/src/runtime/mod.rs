@@ -13,6 +13,8 @@
 //!   ticks.
 //! - [`command`]: the robot command a failsafe mode and a control step
 //!   produce.
+//! - [`drops`]: what the agent dropped, per reason and sender (telemetry
+//!   and the run's metrics), with bounded memory and rate-limited logging.
 //! - [`node`]: the whole agent as one pure node (inputs in with the time,
 //!   outputs out as a list, [`node::Node::poll_timeout`] for the next
 //!   wake-up) built of the cores above; the Zenoh shell (`crate::mesh`)
@@ -33,6 +35,7 @@ use std::time::Duration;
 
 pub mod buffer;
 pub mod command;
+pub mod drops;
 pub mod failsafe;
 pub mod link;
 pub mod lockstep;
@@ -41,7 +44,7 @@ pub mod neighbours;
 pub mod node;
 
 /// A runtime configuration value that cannot be used.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ConfigError {
     /// A duration outside its allowed range.
     #[error("{field} = {value:?} is invalid: {requirement}")]
@@ -50,6 +53,16 @@ pub enum ConfigError {
         field: &'static str,
         /// The value given.
         value: Duration,
+        /// What the value must satisfy.
+        requirement: &'static str,
+    },
+    /// A number outside its allowed range.
+    #[error("{field} = {value} is invalid: {requirement}")]
+    Number {
+        /// The configuration field, e.g. `neighbours.max_speed_m_s`.
+        field: &'static str,
+        /// The value given.
+        value: f64,
         /// What the value must satisfy.
         requirement: &'static str,
     },

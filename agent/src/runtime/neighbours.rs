@@ -8,15 +8,25 @@
 //! about which sample wins is here, where it can be tested with literal
 //! times:
 //!
-//! - **Ordering.** Per sender, a sample is accepted only if its `seq` is
-//!   strictly greater than the stored one; an older or equal `seq` is a
-//!   reordered or duplicated sample and is reported as
-//!   [`Upsert::Ignored`]. [`NeighbourTable::left`] (the sender's liveliness
-//!   token went away) and [`NeighbourTable::prune`] forget the sender's
-//!   `seq`, so a restarted agent whose `seq` starts again from 0 is
-//!   accepted as soon as it reappears. A restart the liveliness token did
-//!   not notice heals within the `gone_after` bound: the old entry is
-//!   pruned and the restarted sender's samples are accepted again.
+//! - **Ordering, and who owns a slot.** A sender's samples form a
+//!   sequence (`seq` grows by one per sample). While the stored entry is
+//!   *live* (fresh, its token not gone) a sample is accepted only if it
+//!   continues that sequence: `stored < seq ≤ stored + max_seq_gap`. An
+//!   older or equal `seq` (reordered, duplicated, replayed) and a jump past
+//!   the gap (a forged `u64::MAX` that would lock the real robot out) are
+//!   refused as [`Upsert::Ignored`], and the real robot keeps its slot. Once
+//!   the entry is no longer live — not heard for `staleness`, or its token
+//!   went away — any `seq` starts a new sequence ([`Upsert::Rebased`]): a
+//!   restarted agent, whose `seq` starts again from 1, is accepted as soon
+//!   as its old sequence has gone quiet, which a restart always does. Only a
+//!   robot that is already silent can be impersonated this way, and the
+//!   deploy configs' access control stops that (deploy/README.md).
+//! - **Plausibility.** A live entry's next sample may not have moved
+//!   faster than `max_speed_m_s` (plus a `jump_slack_m` for jitter) since
+//!   the previous one arrived: a teleport is refused as
+//!   [`NeighbourError::TooFast`] and the stored pose kept; a robot that
+//!   really jumped (a positioning system re-acquiring it) is accepted
+//!   again once its entry has gone stale.
 //! - **Staleness.** An entry is fresh while `now − received_at <
 //!   staleness` (default 0.5 s) and its sender has not left; at exactly the
 //!   bound it is stale. Staleness is measured on the receiver's clock
@@ -58,9 +68,18 @@ pub const DEFAULT_STALENESS: Duration = Duration::from_millis(500);
 pub const DEFAULT_GONE_AFTER: Duration = Duration::from_secs(2);
 /// Default capacity: 4096 neighbours.
 pub const DEFAULT_CAPACITY: usize = 4096;
+/// Default largest step of a live sequence: 1000 samples (20 s of a 50 Hz
+/// sender lost in a row).
+pub const DEFAULT_MAX_SEQ_GAP: u64 = 1000;
+/// Default speed no robot of a fleet reaches: 10 m/s (a Crazyflie flies at
+/// most about 5 m/s, the UGVs under 1 m/s).
+pub const DEFAULT_MAX_SPEED_M_S: f64 = 10.0;
+/// Default slack on top of the speed bound: 0.5 m (jitter, bunched
+/// samples, a positioning system's glitch).
+pub const DEFAULT_JUMP_SLACK_M: f64 = 0.5;
 
 /// Table settings.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NeighbourConfig {
     /// An entry received this long ago or longer is stale; `> 0`.
     pub staleness: Duration,
@@ -69,6 +88,12 @@ pub struct NeighbourConfig {
     pub gone_after: Duration,
     /// The most entries the table holds; `> 0`.
     pub capacity: usize,
+    /// The largest `seq` step a live sequence may take; `> 0`.
+    pub max_seq_gap: u64,
+    /// No robot moves faster than this between two samples (m/s); `> 0`.
+    pub max_speed_m_s: f64,
+    /// Added to the distance the speed bound allows (m); `≥ 0`.
+    pub jump_slack_m: f64,
 }
 
 impl Default for NeighbourConfig {
@@ -77,6 +102,9 @@ impl Default for NeighbourConfig {
             staleness: DEFAULT_STALENESS,
             gone_after: DEFAULT_GONE_AFTER,
             capacity: DEFAULT_CAPACITY,
+            max_seq_gap: DEFAULT_MAX_SEQ_GAP,
+            max_speed_m_s: DEFAULT_MAX_SPEED_M_S,
+            jump_slack_m: DEFAULT_JUMP_SLACK_M,
         }
     }
 }
@@ -103,6 +131,27 @@ impl NeighbourConfig {
                 field: "neighbours.capacity",
                 value: self.capacity,
                 requirement: "must be > 0",
+            });
+        }
+        if self.max_seq_gap == 0 {
+            return Err(ConfigError::Count {
+                field: "neighbours.max_seq_gap",
+                value: 0,
+                requirement: "must be > 0",
+            });
+        }
+        if !(self.max_speed_m_s.is_finite() && self.max_speed_m_s > 0.0) {
+            return Err(ConfigError::Number {
+                field: "neighbours.max_speed_m_s",
+                value: self.max_speed_m_s,
+                requirement: "must be finite and > 0",
+            });
+        }
+        if !(self.jump_slack_m.is_finite() && self.jump_slack_m >= 0.0) {
+            return Err(ConfigError::Number {
+                field: "neighbours.jump_slack_m",
+                value: self.jump_slack_m,
+                requirement: "must be finite and >= 0",
             });
         }
         Ok(())
@@ -172,8 +221,17 @@ pub enum Upsert {
     },
     /// A newer sample from a known sender replaced the stored one.
     Updated,
-    /// An older or equal `seq` from a known sender: reordered or
-    /// duplicated; the table is unchanged.
+    /// A sample out of the stored sequence arrived after that sequence
+    /// went quiet (or its sender left): a restarted sender, accepted.
+    Rebased {
+        /// The `seq` of the old sequence.
+        stored_seq: u64,
+        /// The `seq` the new sequence starts at.
+        seq: u64,
+    },
+    /// A live sender's sample out of its sequence: an older or equal `seq`
+    /// (reordered, duplicated, replayed) or a jump past `max_seq_gap`; the
+    /// table is unchanged.
     Ignored {
         /// The `seq` already stored.
         stored_seq: u64,
@@ -196,6 +254,18 @@ pub enum NeighbourError {
         field: &'static str,
         /// The value.
         value: f64,
+    },
+    /// A live sender's sample moved faster than any robot can.
+    #[error("pose from {id}: moved {distance_m:.3} m in {elapsed_s:.3} s, more than the {allowed_m:.3} m the speed bound allows")]
+    TooFast {
+        /// The sender.
+        id: String,
+        /// How far from the stored position (m).
+        distance_m: f64,
+        /// Since the stored sample arrived (s).
+        elapsed_s: f64,
+        /// What `max_speed_m_s · elapsed + jump_slack_m` allows (m).
+        allowed_m: f64,
     },
     /// The table is full of fresh entries and `id` is new.
     #[error("neighbour table full ({capacity} fresh entries): new sender {id} refused")]
@@ -295,18 +365,43 @@ impl NeighbourTable {
             return Ok(Upsert::Own);
         }
         check_finite(id, &sample)?;
+        let config = self.config;
         if let Some(entry) = self.entries.get_mut(id) {
-            // A sender that left starts its `seq` again when it returns.
-            if !entry.left && sample.seq <= entry.pose.seq {
+            let stored_seq = entry.pose.seq;
+            let elapsed = entry.age(now);
+            let live = !entry.left && elapsed < config.staleness;
+            let in_sequence =
+                sample.seq > stored_seq && sample.seq - stored_seq <= config.max_seq_gap;
+            if live && !in_sequence {
                 return Ok(Upsert::Ignored {
-                    stored_seq: entry.pose.seq,
+                    stored_seq,
                     seq: sample.seq,
                 });
+            }
+            if live {
+                let distance_m = (sample.q - entry.pose.q).norm();
+                let elapsed_s = elapsed.as_secs_f64();
+                let allowed_m = config.max_speed_m_s * elapsed_s + config.jump_slack_m;
+                if distance_m > allowed_m {
+                    return Err(NeighbourError::TooFast {
+                        id: id.to_owned(),
+                        distance_m,
+                        elapsed_s,
+                        allowed_m,
+                    });
+                }
             }
             entry.pose = sample;
             entry.received_at = now;
             entry.left = false;
-            return Ok(Upsert::Updated);
+            return Ok(if in_sequence {
+                Upsert::Updated
+            } else {
+                Upsert::Rebased {
+                    stored_seq,
+                    seq: sample.seq,
+                }
+            });
         }
         let mut evicted = Vec::new();
         if self.entries.len() >= self.config.capacity {
@@ -472,6 +567,103 @@ mod tests {
         let out = t.upsert("me", sample(1, [0.0; 3]), Duration::ZERO);
         assert_eq!(out, Ok(Upsert::Own));
         assert!(t.is_empty());
+    }
+
+    const MS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn a_forged_seq_cannot_take_a_live_robots_slot() {
+        let mut t = NeighbourTable::new("me", NeighbourConfig::default()).unwrap();
+        t.upsert("uav2", sample(10, [0.0, 0.0, 1.0]), Duration::ZERO)
+            .unwrap();
+        // u64::MAX, and a jump just past the gap: refused while uav2 talks.
+        for seq in [u64::MAX, 10 + DEFAULT_MAX_SEQ_GAP + 1] {
+            assert_eq!(
+                t.upsert("uav2", sample(seq, [7.0, 0.0, 1.0]), 10 * MS),
+                Ok(Upsert::Ignored {
+                    stored_seq: 10,
+                    seq
+                })
+            );
+        }
+        // The real robot goes on, within the gap (samples lost on the way).
+        assert_eq!(
+            t.upsert("uav2", sample(12, [0.01, 0.0, 1.0]), 20 * MS),
+            Ok(Upsert::Updated)
+        );
+        assert_eq!(t.get("uav2").unwrap().pose.q.x, 0.01);
+        // Replayed (equal or older) samples are refused too.
+        assert!(matches!(
+            t.upsert("uav2", sample(11, [0.0; 3]), 30 * MS),
+            Ok(Upsert::Ignored { .. })
+        ));
+    }
+
+    #[test]
+    fn a_restarted_robot_is_accepted_once_its_old_sequence_is_quiet() {
+        let mut t = NeighbourTable::new("me", NeighbourConfig::default()).unwrap();
+        t.upsert("uav2", sample(5000, [0.0, 0.0, 1.0]), Duration::ZERO)
+            .unwrap();
+        // 100 ms later its seq starts again from 1: the old sequence is
+        // still live, so this could be a forgery.
+        assert!(matches!(
+            t.upsert("uav2", sample(1, [0.0, 0.0, 1.0]), 100 * MS),
+            Ok(Upsert::Ignored { .. })
+        ));
+        // Past the staleness bound with nothing from the old sequence: a
+        // restart, accepted, and the new sequence goes on.
+        assert_eq!(
+            t.upsert("uav2", sample(2, [0.0, 0.0, 1.0]), DEFAULT_STALENESS),
+            Ok(Upsert::Rebased {
+                stored_seq: 5000,
+                seq: 2
+            })
+        );
+        assert_eq!(
+            t.upsert(
+                "uav2",
+                sample(3, [0.0, 0.0, 1.0]),
+                DEFAULT_STALENESS + 20 * MS
+            ),
+            Ok(Upsert::Updated)
+        );
+        // A token that went away rebases at once.
+        t.left("uav2");
+        assert!(matches!(
+            t.upsert(
+                "uav2",
+                sample(1, [0.0, 0.0, 1.0]),
+                DEFAULT_STALENESS + 30 * MS
+            ),
+            Ok(Upsert::Rebased { .. })
+        ));
+    }
+
+    #[test]
+    fn a_teleport_is_refused_until_the_entry_is_stale() {
+        let mut t = NeighbourTable::new("me", NeighbourConfig::default()).unwrap();
+        t.upsert("uav2", sample(1, [0.0, 0.0, 1.0]), Duration::ZERO)
+            .unwrap();
+        // 20 ms later, 7 m away: 350 m/s.
+        let err = t
+            .upsert("uav2", sample(2, [7.0, 0.0, 1.0]), 20 * MS)
+            .unwrap_err();
+        assert!(matches!(err, NeighbourError::TooFast { .. }), "{err}");
+        assert_eq!(t.get("uav2").unwrap().pose.q.x, 0.0);
+        // 20 cm in 20 ms (10 m/s bound + 0.5 m slack): accepted.
+        assert_eq!(
+            t.upsert("uav2", sample(3, [0.2, 0.0, 1.0]), 40 * MS),
+            Ok(Upsert::Updated)
+        );
+        // A robot that really jumped is taken once its entry went stale.
+        assert_eq!(
+            t.upsert(
+                "uav2",
+                sample(4, [7.0, 0.0, 1.0]),
+                40 * MS + DEFAULT_STALENESS
+            ),
+            Ok(Upsert::Updated)
+        );
     }
 
     #[test]

@@ -3,9 +3,9 @@
 
 use flockmesh_schemas::limits;
 use flockmesh_schemas::{
-    AgentId, Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, FleetName, Goal, Header,
-    Obstacle, ObstacleId, Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState,
-    Setpoint, Shape, SimClock, Stamp, Telemetry, Waypoint,
+    AgentId, Assignment, AssignmentRef, ClusterMsg, CmdMode, DropCount, DropReason, Estop,
+    FleetName, Goal, Header, Obstacle, ObstacleId, Obstacles, OrientationRef, Pose, RobotCmd,
+    RobotKind, RobotState, Setpoint, Shape, SimClock, Stamp, Telemetry, Waypoint,
 };
 use proptest::prelude::*;
 
@@ -163,6 +163,18 @@ pub fn telemetry() -> Telemetry {
             term: 3,
             leader: id("ugv-1"),
         }),
+        drops: vec![
+            DropCount {
+                reason: DropReason::OutOfSequence,
+                sender: Some(id("uav-9")),
+                count: 1,
+            },
+            DropCount {
+                reason: DropReason::Malformed,
+                sender: None,
+                count: 1,
+            },
+        ],
     }
 }
 
@@ -386,9 +398,17 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
         any::<u32>(),
         any::<u64>(),
         proptest::option::of((any::<u64>(), agent_id())),
+        proptest::collection::vec(
+            (
+                proptest::sample::select(DropReason::ALL.to_vec()),
+                proptest::option::of(agent_id()),
+                any::<u64>(),
+            ),
+            0..4,
+        ),
     )
         .prop_map(
-            |(header, mode, t, neighbours, loop_period_us, compute_us, dropped_samples, a)| {
+            |(header, mode, t, neighbours, loop_period_us, compute_us, dropped_samples, a, d)| {
                 Telemetry {
                     header,
                     mode,
@@ -407,6 +427,14 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
                     compute_us,
                     dropped_samples,
                     assignment: a.map(|(term, leader)| AssignmentRef { term, leader }),
+                    drops: d
+                        .into_iter()
+                        .map(|(reason, sender, count)| DropCount {
+                            reason,
+                            sender,
+                            count,
+                        })
+                        .collect(),
                 }
             },
         )

@@ -15,6 +15,9 @@ pub(super) struct Bridge<'a> {
     pub(super) last_goal: Option<Option<crate::scenario::GoalPoint>>,
     pub(super) last_obstacles: Option<(Vec<ObstacleGeometry>, Vec<Vec3>)>,
     pub(super) seq: u64,
+    /// The run's seal, attached to every sample (the agents take their
+    /// clock and robot state only with it).
+    pub(super) seal: Option<Seal>,
 }
 
 impl std::fmt::Debug for Bridge<'_> {
@@ -30,8 +33,10 @@ impl<'a> Bridge<'a> {
         session: &'a Session,
         keys: &'a Keys,
         scenario: &'a Scenario,
+        seal: Option<Seal>,
     ) -> Result<Self> {
         Ok(Bridge {
+            seal,
             session,
             keys,
             scenario,
@@ -60,6 +65,7 @@ impl<'a> Bridge<'a> {
     pub(super) async fn put_bytes(&self, key: String, bytes: Vec<u8>) -> Result<()> {
         self.session
             .put(key.as_str(), bytes)
+            .attachment(self.seal.as_ref().map(|s| s.as_bytes().to_vec()))
             .congestion_control(CongestionControl::Block)
             .await
             .map_err(|e| anyhow!("publishing on {key}: {e}"))

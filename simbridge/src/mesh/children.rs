@@ -24,6 +24,8 @@ pub struct AgentCommand {
     pub args: Vec<String>,
     /// `<run>/logs/<id>.log` (appended to).
     pub log: PathBuf,
+    /// The run's seal, handed over in the agent's environment.
+    pub seal: Option<flockmesh_coordinator::seal::Seal>,
 }
 
 /// The spawned agents, by id.
@@ -61,7 +63,12 @@ impl Children {
             .open(&command.log)
             .with_context(|| format!("cannot open {}", command.log.display()))?;
         let err = log.try_clone()?;
-        let child = Command::new(&command.program)
+        let mut cmd = Command::new(&command.program);
+        match &command.seal {
+            Some(seal) => cmd.env(flockmesh_coordinator::seal::SEAL_ENV, seal.to_hex()),
+            None => cmd.env_remove(flockmesh_coordinator::seal::SEAL_ENV),
+        };
+        let child = cmd
             .args(&command.args)
             .stdin(Stdio::null())
             .stdout(log)

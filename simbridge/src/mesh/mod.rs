@@ -41,8 +41,8 @@ use faults::Faults;
 pub use options::{default_agent_binary, free_port, Agents, MeshMode, MeshOptions};
 use roster::Roster;
 use tick::{
-    collect_tick, handle_between_ticks, ordered_outputs, output_of, rejoin, yaw_of, Rejoin,
-    TickWait,
+    collect_tick, handle_between_ticks, max_speed_of, ordered_outputs, output_of, rejoin, yaw_of,
+    Rejoin, TickWait,
 };
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -55,7 +55,7 @@ use flockmesh_schemas::{
     Obstacles as WireObstacles, OrientationRef as WireOrientation, RobotCmd, RobotState, Setpoint,
     Shape, SimClock, Stamp, Telemetry, Topic,
 };
-use flockmesh_schemas::{parse_key, AgentId, FleetName, ObstacleId};
+use flockmesh_schemas::{parse_key, AgentId, DropReason, FleetName, ObstacleId};
 use nix::sys::signal::Signal;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -81,6 +81,9 @@ pub const FLEET: &str = "default";
 enum Inbound {
     Cmd(String, RobotCmd),
     Telemetry(String, Box<Telemetry>),
+    /// A command or telemetry sample claiming this agent without the run's
+    /// seal: not from the agent the simbridge started.
+    Unsealed(String),
     /// Lockstep: an agent published its pose for this tick.
     Pose(String, u64),
     Alive(String, bool),
@@ -91,6 +94,7 @@ fn id(s: &str) -> Result<AgentId> {
 }
 
 use flockmesh_coordinator::net::zerr;
+use flockmesh_coordinator::seal::Seal;
 
 /// Runs `scenario` on the mesh and writes its run folder.
 pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
@@ -157,9 +161,15 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     let fleet = FleetName::new(FLEET).map_err(|e| anyhow!("{e}"))?;
     let keys = Keys::new(&fleet);
     let (tx, mut rx) = mpsc::unbounded_channel::<Inbound>();
+    // The agents this process starts share a fresh secret with it: their
+    // commands and telemetry carry it, its clock and robot states carry
+    // it, and each side drops what lacks it (`flockmesh_coordinator::seal`).
+    // Agents started elsewhere (`--agents external`) cannot have it.
+    let seal = matches!(options.agents, Agents::Spawn { .. }).then(Seal::generate);
 
     // Subscriptions first, so nothing an agent says is missed.
     let tx_cmd = tx.clone();
+    let cmd_seal = seal.clone();
     let _cmd_sub = session
         .declare_subscriber(keys.all_robot_cmds())
         .callback(move |sample| {
@@ -167,6 +177,10 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 return;
             };
             if let Topic::RobotCmd { id } = parsed.topic {
+                if !unsealed_ok(cmd_seal.as_ref(), &sample) {
+                    let _ = tx_cmd.send(Inbound::Unsealed(id.into_string()));
+                    return;
+                }
                 if let Ok(cmd) = flockmesh_schemas::decode::<RobotCmd>(&sample.payload().to_bytes())
                 {
                     let _ = tx_cmd.send(Inbound::Cmd(id.into_string(), cmd));
@@ -176,6 +190,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         .await
         .map_err(zerr("subscribing to commands"))?;
     let tx_tel = tx.clone();
+    let tel_seal = seal.clone();
     let _tel_sub = session
         .declare_subscriber(keys.all_telemetry())
         .callback(move |sample| {
@@ -183,6 +198,10 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 return;
             };
             if let Topic::Telemetry { id } = parsed.topic {
+                if !unsealed_ok(tel_seal.as_ref(), &sample) {
+                    let _ = tx_tel.send(Inbound::Unsealed(id.into_string()));
+                    return;
+                }
                 if let Ok(t) = flockmesh_schemas::decode::<Telemetry>(&sample.payload().to_bytes())
                 {
                     let _ = tx_tel.send(Inbound::Telemetry(id.into_string(), Box::new(t)));
@@ -294,6 +313,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                     program: binary.clone(),
                     args,
                     log: logs.join(format!("{agent}.log")),
+                    seal: seal.clone(),
                 },
             )?;
         }
@@ -345,7 +365,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     // Declarations take a moment to reach the agents' side.
     tokio::time::sleep(Duration::from_millis(300)).await;
 
-    let mut bridge = Bridge::new(&session, &keys, scenario)?;
+    let mut bridge = Bridge::new(&session, &keys, scenario, seal)?;
     let mut sim = Simulation::new(scenario)?;
     let mut recorder = Recorder::create(scenario, &options.run, &sim, started)?;
     let mut roster = Roster::new(expected);
@@ -414,11 +434,12 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                                 for e in coord_watch.observe(&id, &t) {
                                     sim.push_external_event(e);
                                 }
+                                sim.observe_drops(&id, &t.drops);
                                 latest_tel.insert(id, *t);
                             }
                             Inbound::Cmd(id, cmd) => {
                                 let yaw = yaw_of(scenario, &plan, &id);
-                                let out = output_of(&cmd, latest_tel.get(&id), yaw);
+                                let out = output_of(&cmd, latest_tel.get(&id), yaw, max_speed_of(scenario, &id));
                                 latest.insert(id, out);
                             }
                             Inbound::Pose(..) => {}
@@ -464,6 +485,14 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     let mut summary = recorder.finish(scenario, sim)?;
     summary.files.push(timing_path);
     Ok(summary)
+}
+
+/// Whether a sample may be taken: no seal in this run, or it carries it.
+fn unsealed_ok(seal: Option<&Seal>, sample: &zenoh::sample::Sample) -> bool {
+    match seal {
+        None => true,
+        Some(s) => s.opens(sample.attachment().map(|a| a.to_bytes()).as_deref()),
+    }
 }
 
 /// One line for the console: ticks/s, and in realtime the fleet's jitter.

@@ -27,8 +27,16 @@ pub(super) fn handle_between_ticks(
                 sim.push_external_event(e);
             }
         }
+        Inbound::Unsealed(id) => sim.own_drop(DropReason::Unsealed, Some(&id)),
         Inbound::Cmd(..) | Inbound::Telemetry(..) | Inbound::Pose(..) => {}
     }
+}
+
+/// The robot's own speed limit (`[limits] max_speed` of its kind), which
+/// the simulated robot holds to whatever it is told.
+pub(super) fn max_speed_of(scenario: &Scenario, id: &str) -> Option<f64> {
+    let kind = scenario.agents().iter().find(|a| a.id == id)?.kind;
+    scenario.limits(kind).max_speed
 }
 
 /// Where a lockstep rejoin waits: the fault's tick, the bound, the log.
@@ -101,6 +109,7 @@ pub(super) fn output_of(
     cmd: &RobotCmd,
     telemetry: Option<&Telemetry>,
     yaw_rad: f64,
+    max_speed: Option<f64>,
 ) -> AgentOutput {
     let world_velocity = match &cmd.setpoint {
         Setpoint::Velocity { world, .. } => Vec3::new(world[0], world[1], world[2]),
@@ -115,6 +124,7 @@ pub(super) fn output_of(
             )
         }
     };
+    let world_velocity = clamp_speed(world_velocity, max_speed);
     match telemetry {
         Some(t) => AgentOutput {
             terms: terms_of(t),
@@ -128,6 +138,18 @@ pub(super) fn output_of(
             world_velocity,
             ..AgentOutput::hold()
         },
+    }
+}
+
+/// The velocity a robot with speed limit `max` takes from a setpoint `v`:
+/// `v` itself when within the limit (bit for bit: an agent's own commands
+/// are already limited, and lockstep must equal pure), else `v` scaled
+/// down to it. A robot, like a Crazyflie's or PX4's controller, does not
+/// fly faster than it can because a command says so.
+pub(super) fn clamp_speed(v: Vec3, max: Option<f64>) -> Vec3 {
+    match max {
+        Some(max) if v.norm() > max * (1.0 + 1e-9) => v * (max / v.norm()),
+        _ => v,
     }
 }
 
@@ -187,7 +209,11 @@ pub(super) async fn collect_tick(
             }
             Some(Inbound::Cmd(id, cmd)) if cmd.tick == plan.tick && waiting.contains(&id) => {
                 let yaw = yaw_of(scenario, plan, &id);
-                outputs.insert(id.clone(), output_of(&cmd, telemetry.get(&id), yaw));
+                let max_speed = max_speed_of(scenario, &id);
+                outputs.insert(
+                    id.clone(),
+                    output_of(&cmd, telemetry.get(&id), yaw, max_speed),
+                );
                 waiting.remove(&id);
                 deadline = tokio::time::Instant::now() + timeout;
             }
@@ -212,6 +238,7 @@ pub(super) async fn collect_tick(
     }
     // In id order, not arrival order, so events.jsonl is deterministic.
     for (id, t) in &telemetry {
+        sim.observe_drops(id, &t.drops);
         for e in coord_watch.observe(id, t) {
             sim.push_external_event(e);
         }

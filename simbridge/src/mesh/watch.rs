@@ -82,6 +82,7 @@ mod tests {
             loop_period_us: 0,
             compute_us: 0,
             dropped_samples: 0,
+            drops: Vec::new(),
             assignment: term.map(|(term, l)| AssignmentRef {
                 term,
                 leader: AgentId::new(l).unwrap(),

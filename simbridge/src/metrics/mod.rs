@@ -395,6 +395,7 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
         ugvs: ugv_metrics,
         clusters,
         safety,
+        drops: drops(run),
         checks: Vec::new(),
         all_checks_passed: true,
         series,
@@ -426,4 +427,35 @@ fn ugv_metrics_at(
         series.ugv_cluster_distance_m[n].push(value.map(|v| v.0));
         angle_final[n] = value.map(|v| v.1);
     }
+}
+
+/// The final count of every (receiver, reason, sender) the run's
+/// `dropped` events name, in that order.
+fn drops(run: &Run) -> Vec<DropMetric> {
+    let mut last: std::collections::BTreeMap<
+        (String, flockmesh_schemas::DropReason, Option<String>),
+        u64,
+    > = std::collections::BTreeMap::new();
+    for e in &run.events {
+        if let crate::record::EventKind::Dropped {
+            by,
+            reason,
+            sender,
+            count,
+        } = &e.kind
+        {
+            let n = last
+                .entry((by.clone(), *reason, sender.clone()))
+                .or_default();
+            *n = (*n).max(*count);
+        }
+    }
+    last.into_iter()
+        .map(|((by, reason, sender), count)| DropMetric {
+            by,
+            reason,
+            sender,
+            count,
+        })
+        .collect()
 }

@@ -29,6 +29,10 @@ pub struct Metrics {
     pub clusters: Option<ClusterMetrics>,
     /// What the safety filter did, and the closest pair of each kind.
     pub safety: SafetyMetrics,
+    /// Samples the receivers dropped, per receiver, reason and claimed
+    /// sender: the final counts of the run's `dropped` events. Empty in a
+    /// run nobody attacked.
+    pub drops: Vec<DropMetric>,
     /// The `[expect]` checks, in the order of the contract.
     pub checks: Vec<Check>,
     /// Whether every check passed (true with no checks).
@@ -36,6 +40,19 @@ pub struct Metrics {
     /// Per-tick values.
     #[serde(skip)]
     pub series: Series,
+}
+
+/// What one receiver dropped of one reason and claimed sender.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct DropMetric {
+    /// The receiver (an agent id, or `simbridge`).
+    pub by: String,
+    /// Why.
+    pub reason: flockmesh_schemas::DropReason,
+    /// The sender the samples claimed (`null`: none, or past the bound).
+    pub sender: Option<String>,
+    /// How many over the run.
+    pub count: u64,
 }
 
 /// Formation metrics.

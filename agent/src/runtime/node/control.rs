@@ -159,8 +159,9 @@ impl Node {
                 .collect(),
             loop_period_us: micros(period),
             compute_us: 0,
-            dropped_samples: self.rejects.total(),
+            dropped_samples: self.drops.total(),
             assignment: self.coord.as_ref().and_then(Coord::applied_ref),
+            drops: self.drops.rows(),
         };
         self.out.push(Output::Telemetry(Box::new(telemetry)));
         self.command(tick, &values, stamp);
@@ -173,17 +174,37 @@ impl Node {
         // The safety filter's robots: every robot of this kind we hear,
         // and those lost but not yet gone.
         let kind = self.config.kind;
+        let q = Vec3::from(state.q);
+        // Only robots within the filter's horizon can constrain it (what the
+        // pure runner hands it too): a crowd of far-off senders costs
+        // nothing per step. The horizon is taken for the oldest state the
+        // table keeps, so it is a superset of the pure runner's.
+        let max_age_s = heard
+            .ages
+            .iter()
+            .copied()
+            .fold(self.table.config().staleness.as_secs_f64(), f64::max);
+        let horizon =
+            self.controller
+                .safety()
+                .horizon_m(kind, self.controller.limits().max_speed, max_age_s);
         let safety_others: Vec<Other> = others
             .iter()
             .zip(heard.ages.iter().copied().chain(std::iter::repeat(0.0)))
-            .filter(|((_, s), _)| s.kind == kind)
+            .filter(|((_, s), _)| s.kind == kind && (s.q - q).norm() < horizon)
             .map(|((_, s), age_s)| Other {
                 q: s.q,
                 p: s.p,
                 age_s,
                 lost: false,
             })
-            .chain(heard.lost.iter().copied())
+            .chain(
+                heard
+                    .lost
+                    .iter()
+                    .copied()
+                    .filter(|o| (o.q - q).norm() < horizon),
+            )
             .collect();
         let real_obstacles = law_obstacles(self.obstacles.as_ref());
         let velocities: Vec<Vec3> = self
@@ -191,7 +212,6 @@ impl Node {
             .as_ref()
             .map(|o| o.obstacles.iter().map(|o| Vec3::from(o.velocity)).collect())
             .unwrap_or_default();
-        let q = Vec3::from(state.q);
         let p = Vec3::from(state.p);
         let mut obstacles = real_obstacles.clone();
         let goal = self.goal.as_ref().map(|g| law::Goal {
@@ -245,9 +265,14 @@ impl Node {
             }
             _ => {
                 let r = self.config.gains.r;
+                let formation = self.controller.formation();
                 let neighbours: Vec<Neighbour> = others
                     .iter()
-                    .filter(|(_, s)| s.kind == RobotKind::Uav && (s.q - q).norm() < r)
+                    .filter(|(id, s)| {
+                        s.kind == RobotKind::Uav
+                            && (s.q - q).norm() < r
+                            && formation.includes(id.as_str())
+                    })
                     .map(|(id, s)| Neighbour {
                         id: id.as_str().into(),
                         q: s.q,
@@ -283,8 +308,31 @@ impl Node {
         match result {
             Ok(out) => Some(out),
             Err(e) => {
-                self.event(Event::StepFailed(e.to_string()));
+                self.step_failed(e.to_string());
                 None
+            }
+        }
+    }
+
+    /// Logs a failed step: a new reason at once, the same one at most
+    /// once a second, saying how many went unlogged in between.
+    fn step_failed(&mut self, reason: String) {
+        let now = self.now.mono;
+        match &mut self.step_failure {
+            Some((last, at, unlogged))
+                if *last == reason && now.saturating_sub(*at) < Duration::from_secs(1) =>
+            {
+                *unlogged += 1;
+            }
+            slot => {
+                let unlogged = slot.as_ref().map_or(0, |(_, _, n)| *n);
+                *slot = Some((reason.clone(), now, 0));
+                let text = if unlogged > 0 {
+                    format!("{reason} ({unlogged} more failed steps since the last line)")
+                } else {
+                    reason
+                };
+                self.event(Event::StepFailed(text));
             }
         }
     }

@@ -54,6 +54,13 @@ pub enum Input {
     AliveGone(String),
     /// A `coord/candidate/<id>` token appeared (`true`) or went.
     Candidate(String, bool),
+    /// A sample on a sealed subscription (a launched mesh's clock, robot
+    /// state, lockstep poses) without the run's seal: the shell dropped it;
+    /// the node counts it.
+    Unsealed {
+        /// Its key.
+        key: String,
+    },
 }
 
 /// Which queryable a query reached.
@@ -106,11 +113,15 @@ pub enum Event {
     ModeChange(Transition),
     /// A neighbour's liveliness token went: the law forgets it now.
     NeighbourLeft(String),
-    /// A sample that does not decode (or has a bad key) was dropped; the
-    /// counter rate-limits these per sender.
+    /// A sample was dropped (it does not decode, is implausible, out of
+    /// its sender's sequence, a stale clear, unsealed, or its sender did
+    /// not fit the table); logged at most once a minute per sender key and
+    /// once a second per reason.
     Rejected {
         /// Its key.
         key: String,
+        /// Why it was dropped.
+        reason: flockmesh_schemas::DropReason,
         /// Why.
         error: String,
         /// Samples dropped from this sender so far.
@@ -153,7 +164,7 @@ pub struct RunReport {
     pub steps: u64,
     /// Commands published, the final Stop included.
     pub commands: u64,
-    /// Malformed samples dropped.
+    /// Samples dropped, for any reason.
     pub dropped_samples: u64,
     /// Lockstep waits that outlasted `lockstep_timeout` (each is logged
     /// with the ids still missing; the tick still waits for them).

@@ -24,21 +24,23 @@ mod tests;
 use std::time::Duration;
 
 use flockmesh_coordinator::service::Coord;
-use flockmesh_schemas::reject::RejectCounter;
 use flockmesh_schemas::{
-    decode, parse_key, Assignment, Estop, Goal, Header, Message, Obstacles, Pose, RobotCmd,
-    RobotState, SimClock, Stamp, Topic,
+    decode, parse_key, Assignment, DecodeErrorKind, DropReason, Estop, Goal, Header, Message,
+    Obstacles, Pose, RobotCmd, RobotState, SimClock, Stamp, Topic,
 };
 use tracing::debug;
 
 use crate::config::{AgentConfig, Timing};
 use crate::law::Vec3;
 use crate::runtime::command::{to_robot_cmd, CmdValues};
+use crate::runtime::drops::Drops;
 use crate::runtime::failsafe::{Decision, Mode, Supervisor, SupervisorConfig};
 use crate::runtime::link::{DelayLine, LossStage};
 use crate::runtime::lockstep::{Begin, Lockstep};
 use crate::runtime::near::parse_near;
-use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
+use crate::runtime::neighbours::{
+    NeighbourConfig, NeighbourError, NeighbourTable, PoseSample, Upsert,
+};
 use crate::step::Controller;
 
 pub use coord::CoordEvent;
@@ -64,7 +66,12 @@ pub struct Node {
     supervisor: Supervisor,
     table: NeighbourTable,
     lockstep: Lockstep,
-    rejects: RejectCounter,
+    /// Every sample refused, per reason and sender.
+    drops: Drops,
+    /// The stamp of the estop that latched (a clear must not be older).
+    estop_stamp: Option<Stamp>,
+    /// The last control-step failure logged, when, and how many since.
+    step_failure: Option<(String, Duration, u64)>,
     /// `receive_loss`: drops received poses and assignments on purpose.
     loss: LossStage,
     /// `receive_delay_ms`: what other robots say, held before it is seen.
@@ -123,7 +130,9 @@ impl Node {
                 },
             )?,
             lockstep: Lockstep::new(&id, config.neighbour_delay_ticks, config.lockstep_timeout),
-            rejects: RejectCounter::new(),
+            drops: Drops::new(),
+            estop_stamp: None,
+            step_failure: None,
             loss: LossStage::new(config.receive_loss, config.receive_loss_seed, &id),
             delay: DelayLine::new(
                 config.receive_delay,
@@ -162,7 +171,7 @@ impl Node {
     /// What it did so far.
     pub fn report(&self) -> RunReport {
         let mut r = self.report.clone();
-        r.dropped_samples = self.rejects.total();
+        r.dropped_samples = self.drops.total();
         r.injected_drops = self.loss.dropped();
         r
     }
@@ -320,14 +329,20 @@ impl Node {
         }
     }
 
-    fn reject(&mut self, key: &str, error: &dyn std::fmt::Display, now: Duration) {
-        let verdict = self.rejects.record(key, now);
-        if verdict.log {
+    /// Counts a refused sample on `key` (its claimed sender from the key)
+    /// and logs it when the rate limit allows.
+    fn drop_sample(&mut self, reason: DropReason, key: &str, error: &dyn std::fmt::Display) {
+        let sender = parse_key(key).ok().and_then(|k| k.topic.agent().cloned());
+        if let Some(l) = self
+            .drops
+            .record(reason, sender.as_ref(), key, self.now.mono)
+        {
             self.event(Event::Rejected {
                 key: key.to_owned(),
+                reason,
                 error: error.to_string(),
-                sender_total: verdict.sender_total,
-                suppressed: verdict.suppressed,
+                sender_total: l.sender_total,
+                suppressed: l.suppressed,
             });
         }
     }
@@ -336,7 +351,11 @@ impl Node {
         match decode::<M>(bytes) {
             Ok(m) => Some(m),
             Err(e) => {
-                self.reject(key, &e, self.now.mono);
+                let reason = match &e.kind {
+                    DecodeErrorKind::Invalid(v) if v.is_implausible() => DropReason::Implausible,
+                    _ => DropReason::Malformed,
+                };
+                self.drop_sample(reason, key, &e);
                 None
             }
         }
@@ -348,6 +367,7 @@ impl Node {
         match input {
             Input::Sample { source, .. } => matches!(source, Source::Pose | Source::Assignment),
             Input::AliveGone(id) | Input::Candidate(id, _) => id != self.config.id.as_str(),
+            Input::Unsealed { .. } => false,
         }
     }
 
@@ -381,6 +401,9 @@ impl Node {
                 }
             }
             Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes, now),
+            Input::Unsealed { key } => {
+                self.drop_sample(DropReason::Unsealed, &key, &"without the run's seal");
+            }
         }
         if completes && self.lockstep.pending().is_some() {
             self.try_finish_tick(now);
@@ -424,6 +447,18 @@ impl Node {
                 let Some(e) = self.decode::<Estop>(key, bytes) else {
                     return;
                 };
+                if !self.estop_accepts(&e) {
+                    let latched = self.estop_stamp;
+                    self.drop_sample(
+                        DropReason::StaleClear,
+                        key,
+                        &format_args!(
+                            "a clear stamped {:?} is older than the estop it would release ({latched:?})",
+                            e.header.stamp
+                        ),
+                    );
+                    return;
+                }
                 let d = self.supervisor.estop(e.engaged, self.control_clock(now));
                 let changed = d.transition.is_some();
                 self.mode_decision(d);
@@ -455,7 +490,7 @@ impl Node {
                 _ => return,
             },
             Err(e) => {
-                self.reject(key, &e, now.mono);
+                self.drop_sample(DropReason::Malformed, key, &e);
                 return;
             }
         };
@@ -473,9 +508,49 @@ impl Node {
         if let Stamp::Tick(t) = pose.header.stamp {
             self.lockstep.insert(id.as_str(), t, sample);
         }
-        if let Err(e) = self.table.upsert(id.as_str(), sample, now.mono) {
-            debug!(%e, "neighbour refused");
+        match self.table.upsert(id.as_str(), sample, now.mono) {
+            Ok(Upsert::Ignored { stored_seq, seq }) => self.drop_sample(
+                DropReason::OutOfSequence,
+                key,
+                &format_args!("seq {seq} does not continue the live sequence at {stored_seq}"),
+            ),
+            Ok(_) => {}
+            Err(e @ NeighbourError::TooFast { .. }) => {
+                self.drop_sample(DropReason::Implausible, key, &e)
+            }
+            Err(e @ NeighbourError::NonFinite { .. }) => {
+                self.drop_sample(DropReason::Malformed, key, &e)
+            }
+            Err(e @ NeighbourError::Full { .. }) => {
+                self.drop_sample(DropReason::TableFull, key, &e)
+            }
         }
+    }
+
+    /// Whether an estop message may act: an engage always may (it is the
+    /// safe side, and the newest stamp is kept); a clear only when it is
+    /// not older than the estop it releases (a replayed clear is not), by
+    /// stamps of the same kind. A clear with nothing latched changes
+    /// nothing and is let through.
+    fn estop_accepts(&mut self, e: &Estop) -> bool {
+        if e.engaged {
+            let newest = match self.estop_stamp {
+                Some(s) if stamp_order(&s) > stamp_order(&e.header.stamp) => s,
+                _ => e.header.stamp,
+            };
+            self.estop_stamp = Some(newest);
+            return true;
+        }
+        let Some(latched) = self.estop_stamp else {
+            return true;
+        };
+        let (kind, value) = stamp_order(&e.header.stamp);
+        let (latched_kind, latched_value) = stamp_order(&latched);
+        if kind != latched_kind || value < latched_value {
+            return false;
+        }
+        self.estop_stamp = None;
+        true
     }
 
     fn current_tick(&self) -> u64 {

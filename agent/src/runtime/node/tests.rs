@@ -236,6 +236,139 @@ fn an_estop_stops_at_once_latches_and_releases() {
 }
 
 #[test]
+fn a_clear_older_than_the_estop_is_refused_and_counted() {
+    let mut n = realtime("");
+    n.handle(state(1, Stamp::UnixNanos(UNIX0), [0.0, 0.0, 1.0]), at(0));
+    n.handle_timeout(at(0));
+    n.handle(estop(true, 100), at(5));
+    assert_eq!(n.mode(), Mode::Estop);
+    // A replayed clear (stamp 0) and one from before the estop.
+    for stamp in [0, 99] {
+        let outs = n.handle(estop(false, stamp), at(6));
+        assert!(
+            matches!(
+                &outs[..],
+                [Output::Event(Event::Rejected {
+                    reason: DropReason::StaleClear,
+                    ..
+                })] | []
+            ),
+            "{outs:?}"
+        );
+        assert_eq!(
+            n.mode(),
+            Mode::Estop,
+            "a clear stamped {stamp} released the estop"
+        );
+    }
+    assert_eq!(n.drops.of(DropReason::StaleClear), 2);
+    // A later estop moves the bar; the clear of its own time releases.
+    n.handle(estop(true, 200), at(7));
+    n.handle(estop(false, 150), at(8));
+    assert_eq!(n.mode(), Mode::Estop);
+    let outs = n.handle(estop(false, 200), at(9));
+    assert_eq!(brief(&outs), strings(&["mode Estop -> Track"]));
+    // With nothing latched, a clear changes nothing and is not a drop.
+    n.handle(estop(false, 1), at(10));
+    assert_eq!(n.drops.of(DropReason::StaleClear), 3);
+    assert_eq!(n.mode(), Mode::Track);
+}
+
+#[test]
+fn a_forged_pose_is_counted_against_the_sender_it_claims() {
+    let mut n = realtime("");
+    n.handle(
+        pose("uav2", 10, Stamp::UnixNanos(UNIX0), [0.5, 0.0, 1.0]),
+        at(0),
+    );
+    n.handle(
+        pose("uav2", u64::MAX, Stamp::UnixNanos(UNIX0), [7.5, 0.0, 1.0]),
+        at(1),
+    );
+    n.handle(
+        pose("uav2", 11, Stamp::UnixNanos(UNIX0), [0.51, 0.0, 1.0]),
+        at(20),
+    );
+    // Beyond the world bound: refused by the decoder as implausible.
+    let far = Input::Sample {
+        source: Source::Pose,
+        key: keys().pose(&id("uav3")),
+        bytes: {
+            let mut b = encode(&pose_msg("uav3", 1, Stamp::Tick(0), [0.25, 0.0, 1.0])).unwrap();
+            let at = b
+                .windows(8)
+                .position(|w| w == 0.25f64.to_le_bytes())
+                .unwrap();
+            b[at..at + 8].copy_from_slice(&1e160f64.to_le_bytes());
+            b
+        },
+    };
+    n.handle(far, at(21));
+    n.handle(
+        Input::Unsealed {
+            key: keys().robot_state(&id("uav1")),
+        },
+        at(22),
+    );
+    let rows: Vec<(DropReason, Option<String>, u64)> = n
+        .drops
+        .rows()
+        .into_iter()
+        .map(|r| (r.reason, r.sender.map(|s| s.as_str().to_owned()), r.count))
+        .collect();
+    assert_eq!(
+        rows,
+        vec![
+            (DropReason::Implausible, Some("uav3".into()), 1),
+            (DropReason::OutOfSequence, Some("uav2".into()), 1),
+            (DropReason::Unsealed, Some("uav1".into()), 1),
+        ]
+    );
+    // The real uav2 kept its slot.
+    assert_eq!(n.table.get("uav2").unwrap().pose.seq, 11);
+    // And the telemetry carries the rows.
+    n.handle(state(1, Stamp::UnixNanos(UNIX0), [0.0, 0.0, 1.0]), at(23));
+    let outs = n.handle_timeout(at(40));
+    let t = outs
+        .iter()
+        .find_map(|o| match o {
+            Output::Telemetry(t) => Some(t),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(t.drops.len(), 3);
+    assert_eq!(t.dropped_samples, 3);
+}
+
+#[test]
+fn a_stranger_in_range_is_no_part_of_a_shape() {
+    let mut n = realtime(
+        "[formation]\nkind = \"shape\"\n[formation.points]\nuav1 = [0.0, 0.0, 0.0]\nuav2 = [0.5, 0.0, 0.0]\n",
+    );
+    n.handle(state(1, Stamp::UnixNanos(UNIX0), [0.0, 0.0, 1.0]), at(0));
+    n.handle(
+        pose("uav2", 1, Stamp::UnixNanos(UNIX0), [0.5, 0.0, 1.0]),
+        at(0),
+    );
+    n.handle(
+        pose("intruder", 1, Stamp::UnixNanos(UNIX0), [0.0, 0.6, 1.0]),
+        at(0),
+    );
+    let outs = n.handle_timeout(at(0));
+    assert!(
+        !outs
+            .iter()
+            .any(|o| matches!(o, Output::Event(Event::StepFailed(_)))),
+        "{outs:?}"
+    );
+    assert_eq!(
+        brief(&outs)[1],
+        "telemetry #1 Track neighbours [\"uav2\"]",
+        "the stranger is no neighbour"
+    );
+}
+
+#[test]
 fn a_malformed_sample_is_dropped_counted_and_the_rest_goes_on() {
     let mut n = realtime("");
     let garbage = Input::Sample {

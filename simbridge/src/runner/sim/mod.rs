@@ -158,6 +158,8 @@ pub struct Simulation<'s> {
     /// Per obstacle, the number of knots already announced.
     knots_reached: Vec<usize>,
     events: Vec<Event>,
+    /// Mesh runs: what the receivers dropped (empty in a pure run).
+    drops: crate::drops::DropWatch,
 }
 
 impl std::fmt::Debug for Simulation<'_> {
@@ -372,6 +374,7 @@ impl<'s> Simulation<'s> {
             infeasible: vec![false; scenario.agents().len()],
             goal_index: None,
             knots_reached: vec![1; scenario.obstacles().len()],
+            drops: Default::default(),
             events,
         })
     }
@@ -402,8 +405,26 @@ impl<'s> Simulation<'s> {
         std::mem::take(&mut self.events)
     }
 
-    /// Ends the run: the `run_finished` event and any events not yet taken.
+    /// Mesh runs: agent `by`'s telemetry reported these drop counts.
+    pub fn observe_drops(&mut self, by: &str, rows: &[flockmesh_schemas::DropCount]) {
+        for kind in self.drops.observe(by, rows) {
+            self.push_external_event(kind);
+        }
+    }
+
+    /// Mesh runs: the simbridge dropped a sample claiming `sender`.
+    pub fn own_drop(&mut self, reason: flockmesh_schemas::DropReason, sender: Option<&str>) {
+        for kind in self.drops.own(reason, sender) {
+            self.push_external_event(kind);
+        }
+    }
+
+    /// Ends the run: the final drop counts, the `run_finished` event and
+    /// any events not yet taken.
     pub fn finish(mut self) -> Vec<Event> {
+        for kind in self.drops.finish() {
+            self.push_external_event(kind);
+        }
         let ticks = self.tick;
         self.events.push(Event {
             tick: ticks,
