@@ -35,7 +35,7 @@ fn id(s: &str) -> AgentId {
 
 fn keys() -> Keys {
     // The fleet every launched run uses.
-    Keys::new(&FleetName::new("sim").unwrap())
+    Keys::new(&FleetName::new(flockmesh_simbridge::mesh::FLEET).unwrap())
 }
 
 fn now_ns() -> u64 {
