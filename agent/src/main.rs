@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 use flockmesh_agent::config::{AgentConfig, Overrides};
 use flockmesh_agent::mesh::{self, near};
 use flockmesh_coordinator::cli::{init_logging, shutdown_signal};
+use flockmesh_coordinator::exposure::Exposure;
 use flockmesh_coordinator::net::ZenohArgs;
 use flockmesh_schemas::{FleetName, Keys};
 use std::path::PathBuf;
@@ -51,7 +52,8 @@ struct CheckArgs {
 }
 
 /// `check-config`: the agent file through the same loader as `run`, then
-/// the Zenoh arguments through the same builder; files a Zenoh config
+/// the Zenoh arguments through the same builder and the same admission
+/// (secured, local, or open only with `--lab`); files a Zenoh config
 /// names (TLS certificates and keys) must exist.
 fn run_check(args: &CheckArgs) -> anyhow::Result<()> {
     let config = AgentConfig::load(&args.file, &args.overrides)?;
@@ -59,6 +61,7 @@ fn run_check(args: &CheckArgs) -> anyhow::Result<()> {
         .zenoh
         .to_config()
         .with_context(|| "the Zenoh configuration".to_string())?;
+    let exposure = args.zenoh.admit(&zenoh)?;
     let mut missing = Vec::new();
     for key in [
         "transport/link/tls/root_ca_certificate",
@@ -80,7 +83,7 @@ fn run_check(args: &CheckArgs) -> anyhow::Result<()> {
         .get_json("transport/link/tx/lease")
         .unwrap_or_else(|_| "?".into());
     println!(
-        "{}: agent {} ({:?}) in fleet {}, {} Hz, driver {:?}, timing {:?}; zenoh mode {mode}, lease {lease} ms{}",
+        "{}: agent {} ({:?}) in fleet {}, {} Hz, driver {:?}, timing {:?}; zenoh mode {mode}, lease {lease} ms, session {}{}",
         args.file.display(),
         config.id,
         config.kind,
@@ -88,6 +91,11 @@ fn run_check(args: &CheckArgs) -> anyhow::Result<()> {
         config.rate_hz,
         config.driver,
         config.timing,
+        match exposure {
+            Exposure::Open { .. } => "open (lab mode: unauthenticated)",
+            Exposure::Secured => "secured (mutual TLS, access control)",
+            Exposure::Local => "local (loopback only)",
+        },
         match &config.coordinator {
             Some(c) if c.candidate => "; stands for coordinator",
             Some(_) => "; follows the coordinator",

@@ -46,6 +46,7 @@ impl Harness {
             listen: vec![endpoint.clone()],
             no_multicast_scouting: true,
             lease_ms: None,
+            lab: false,
         };
         let router = args.open().await.expect("router session");
         Self {

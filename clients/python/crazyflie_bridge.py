@@ -1,8 +1,14 @@
 """Reference Crazyflie bridge: robot/<id>/cmd in, robot/<id>/state out.
 
     python3 clients/python/crazyflie_bridge.py --id uav1 --uri radio://0/80/2M/E7E7E7E7E7 \\
-        --connect tcp/192.168.10.1:7447 [--fleet lab]
+        --connect tls/localhost:7447 --tls-ca ca.pem \\
+        --tls-cert uav1.bridge.pem --tls-key uav1.bridge.key [--fleet lab]
     python3 clients/python/crazyflie_bridge.py --id uav1 --sim ...   (stand-in radio)
+
+The session follows flockmesh_session's rule: mutual TLS with the robot's
+bridge certificate (the only one the fleet's access control lets publish
+robot/<id>/state), or a loopback endpoint, or --lab for a plain endpoint
+off loopback.
 
 Runs next to the Crazyflie's radio. Every RobotCmd from the agent becomes a
 hover setpoint (body-frame vx, vy, yaw rate, and a height integrated from
@@ -27,6 +33,7 @@ import time
 
 import zenoh
 
+import flockmesh_session
 import flockmesh_wire as wire
 
 RATE_HZ = 50.0
@@ -144,7 +151,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--id", required=True)
     ap.add_argument("--fleet", default="default")
-    ap.add_argument("--connect", required=True, help="Zenoh endpoint of the router")
+    ap.add_argument("--connect", required=True,
+                    help="Zenoh endpoint of the agent or router, e.g. tls/localhost:7447")
     ap.add_argument("--uri", help="Crazyflie radio URI (cflib)")
     ap.add_argument("--sim", action="store_true", help="stand-in radio instead of a Crazyflie")
     ap.add_argument("--start", default="0,0,1", help="--sim: start position x,y,z")
@@ -152,9 +160,15 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
     ap.add_argument("--until-landed", action="store_true",
                     help="stop once the robot has landed (bounded by --seconds)")
+    flockmesh_session.add_arguments(ap)
     args = ap.parse_args()
     if not wire.ID.fullmatch(args.id):
         print(f"--id {args.id!r}: not a Flockmesh id", file=sys.stderr)
+        return 2
+    try:
+        conf, _kind = flockmesh_session.client_config(args.connect, args)
+    except flockmesh_session.Refused as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
     if args.sim:
         radio = SimRadio([float(x) for x in args.start.split(",")])
@@ -164,11 +178,6 @@ def main() -> int:
         print("give --uri (a Crazyflie) or --sim (the stand-in)", file=sys.stderr)
         return 2
 
-    conf = zenoh.Config.from_json5(json.dumps({
-        "mode": "client",
-        "connect": {"endpoints": [args.connect]},
-        "scouting": {"multicast": {"enabled": False}},
-    }))
     prefix = f"flockmesh/{wire.WIRE_VERSION}/{args.fleet}/robot/{args.id}"
     bridge = Bridge(args.stale_s)
     lock = threading.Lock()
@@ -183,7 +192,7 @@ def main() -> int:
         with lock:
             bridge.on_cmd(cmd, time.monotonic())
 
-    session = zenoh.open(conf)
+    session = zenoh.open(zenoh.Config.from_json5(json.dumps(conf)))
     sub = session.declare_subscriber(f"{prefix}/cmd", on_cmd)
     pub = session.declare_publisher(f"{prefix}/state")
     period = 1.0 / RATE_HZ

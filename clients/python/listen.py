@@ -1,14 +1,17 @@
 """Listen to a running Flockmesh fleet and summarise what decodes.
 
-    python3 clients/python/listen.py ENDPOINT FLEET SECONDS
+    python3 clients/python/listen.py ENDPOINT FLEET SECONDS \\
+        [--tls-ca ca.pem --tls-cert observer.pem --tls-key observer.key] [--lab]
 
 Connects as a Zenoh client (package eclipse-zenoh) to ENDPOINT, subscribes
 to every pose and to the coordinator's assignments for SECONDS, decodes
 them with flockmesh_wire, and prints one JSON object: poses per sender,
 the assignments seen (term, leader, clusters), and the samples that did
-not decode.
+not decode. The session follows flockmesh_session's rule: mutual TLS, a
+loopback endpoint, or --lab for a plain endpoint off loopback.
 """
 
+import argparse
 import json
 import sys
 import threading
@@ -16,21 +19,23 @@ import time
 
 import zenoh
 
+import flockmesh_session
 import flockmesh_wire as wire
 
 
 def main() -> int:
-    endpoint, fleet, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
-    conf = zenoh.Config.from_json5(
-        json.dumps(
-            {
-                "mode": "client",
-                "connect": {"endpoints": [endpoint]},
-                "scouting": {"multicast": {"enabled": False}},
-            }
-        )
-    )
-    prefix = f"flockmesh/{wire.WIRE_VERSION}/{fleet}"
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("endpoint", help="Zenoh endpoint of a router or agent")
+    ap.add_argument("fleet")
+    ap.add_argument("seconds", type=float)
+    flockmesh_session.add_arguments(ap)
+    args = ap.parse_args()
+    try:
+        session = flockmesh_session.open_client(zenoh, args.endpoint, args)
+    except flockmesh_session.Refused as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    prefix = f"flockmesh/{wire.WIRE_VERSION}/{args.fleet}"
     lock = threading.Lock()
     poses, assignments, errors = {}, [], []
 
@@ -52,12 +57,11 @@ def main() -> int:
             with lock:
                 errors.append(f"{sample.key_expr}: {e}")
 
-    session = zenoh.open(conf)
     subs = [
         session.declare_subscriber(f"{prefix}/pose/**", on_pose),  # both pose layouts
         session.declare_subscriber(f"{prefix}/coord/assignment", on_assignment),
     ]
-    time.sleep(seconds)
+    time.sleep(args.seconds)
     with lock:
         summary = {"poses": poses, "assignments": assignments[-5:], "assignment_count": len(assignments), "errors": errors}
     for s in subs:

@@ -16,14 +16,21 @@
 //! [`status`] builds the `status` / `watch` view of the fleet's
 //! coordination.
 //!
-//! [`net`] holds the Zenoh session arguments every binary shares.
+//! [`net`] holds the Zenoh session arguments every binary shares, and
+//! admits a session only when [`exposure`] finds it secured or local (or
+//! the user asked for lab mode).
+//!
+//! [`acl`] generates the fleet's Zenoh access control by role (mission
+//! station, UGVs, UAVs, bridges, ground station).
 //!
 //! [`mission`] holds the pure parts of the mission-station commands of the
 //! `flockmesh-coordinator` binary (goal, obstacles, estop).
 
+pub mod acl;
 pub mod cli;
 pub mod clustering;
 pub mod election;
+pub mod exposure;
 pub mod mission;
 pub mod net;
 pub mod service;

@@ -14,12 +14,14 @@
 //! flockmesh-coordinator ... status [--json]
 //! flockmesh-coordinator ... watch
 //! flockmesh-coordinator ... candidate --id ID [--period-s S] [--rule stable|thesis]
+//! flockmesh-coordinator --fleet F acl --ugv ID,.. --uav ID,.. [--ground ID]
 //! ```
 //!
 //! `status` and `watch` show the coordination (candidates, leader, term,
 //! assignment and its age, what each UGV follows, inconsistencies);
 //! `candidate` runs a ground station as an election candidate that, when it
 //! leads, clusters from the poses on the mesh and publishes assignments.
+//! `acl` prints the fleet's Zenoh access control by role (no session).
 //!
 //! Each command opens one Zenoh session, publishes, and exits. Late joiners
 //! are served by the agents, which keep the latest goal and obstacle set
@@ -120,6 +122,24 @@ enum Command {
         /// Seed of the clustering RNG.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+    },
+    /// Print the fleet's Zenoh access control (JSON5) for a router's or
+    /// every peer's config: default deny, then by certificate name — only
+    /// `mission` sends goal, obstacles, estop and clear; only the UGVs and
+    /// the ground station stand for election and publish assignments; each
+    /// robot's agent publishes only its own pose, telemetry and command;
+    /// only its bridge (`<id>.bridge`) its state. Opens no session.
+    Acl {
+        /// The UGVs' ids, comma-separated (they may stand for election).
+        #[arg(long, value_delimiter = ',', value_name = "ID,..")]
+        ugv: Vec<String>,
+        /// The UAVs' ids, comma-separated.
+        #[arg(long, value_delimiter = ',', value_name = "ID,..")]
+        uav: Vec<String>,
+        /// The ground station's candidate id (`candidate --id`), if it
+        /// stands for election; its certificate name is `ground`.
+        #[arg(long, value_name = "ID")]
+        ground: Option<String>,
     },
 }
 
@@ -274,6 +294,22 @@ async fn run(cli: Cli) -> Result<()> {
     let keys = Keys::new(&fleet);
 
     match &cli.command {
+        Command::Acl { ugv, uav, ground } => {
+            let ids = |flag: &str, list: &[String]| -> Result<Vec<AgentId>> {
+                list.iter()
+                    .map(|s| AgentId::new(s).map_err(|e| anyhow::anyhow!("{flag} {s:?}: {e}")))
+                    .collect()
+            };
+            let roles = flockmesh_coordinator::acl::FleetRoles {
+                fleet,
+                ugvs: ids("--ugv", ugv)?,
+                uavs: ids("--uav", uav)?,
+                ground: ids("--ground", ground.as_slice())?.pop(),
+            };
+            let block = flockmesh_coordinator::acl::access_control(&roles)?;
+            print!("{}", flockmesh_coordinator::acl::render(&block));
+            return Ok(());
+        }
         Command::Status { json, listen_s } => {
             let listen = positive_seconds("--listen-s", *listen_s)?;
             return observe::status(&cli.zenoh, &keys, listen, *json).await;
@@ -368,7 +404,10 @@ async fn run(cli: Cli) -> Result<()> {
             Plan::Estop(true, reason)
         }
         Command::Clear => Plan::Estop(false, String::new()),
-        Command::Status { .. } | Command::Watch { .. } | Command::Candidate { .. } => {
+        Command::Status { .. }
+        | Command::Watch { .. }
+        | Command::Candidate { .. }
+        | Command::Acl { .. } => {
             unreachable!("handled above")
         }
     };

@@ -6,10 +6,17 @@
 //! configuration file and a few overrides on top of it. This module lives in
 //! the coordinator crate because it is the lowest crate that depends on
 //! Zenoh; the agent and the simbridge depend on it.
+//!
+//! It is also where a session is admitted: before opening, the built
+//! configuration is classified ([`crate::exposure`]) and a session that
+//! other hosts could join unauthenticated is refused unless the user
+//! asked for lab mode (`--lab`), which then warns at start.
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
+
+use crate::exposure::{classify, AclPlan, Exposure, PlanMode, SessionPlan, TlsPlan};
 
 /// Turns a Zenoh error into an `anyhow` error that says what was being
 /// done: `.map_err(zerr("publishing the pose"))`. (Zenoh's error type is a
@@ -73,6 +80,13 @@ pub struct ZenohArgs {
     /// Set it on both ends of a link.
     #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
     pub lease_ms: Option<u64>,
+    /// Lab mode: allow a session that other hosts can join without
+    /// authentication (plain TCP off loopback, multicast scouting, Zenoh's
+    /// defaults). Anyone who reaches such a mesh can estop, move the goal
+    /// or drive a robot; without this flag it is refused. Secured (mutual
+    /// TLS with access control) and loopback-only sessions need no flag.
+    #[arg(long)]
+    pub lab: bool,
 }
 
 impl ZenohArgs {
@@ -86,6 +100,7 @@ impl ZenohArgs {
             listen: Vec::new(),
             no_multicast_scouting: true,
             lease_ms: None,
+            lab: false,
         }
     }
 
@@ -115,6 +130,9 @@ impl ZenohArgs {
         if let Some(ms) = self.lease_ms {
             out.push("--lease-ms".into());
             out.push(ms.to_string());
+        }
+        if self.lab {
+            out.push("--lab".into());
         }
         out
     }
@@ -156,13 +174,94 @@ impl ZenohArgs {
         Ok(config)
     }
 
-    /// Opens a session with these arguments.
+    /// Classifies `config` and decides whether it may open: an open
+    /// session is refused, naming why, unless lab mode is on; in lab mode
+    /// it is allowed with a warning.
+    pub fn admit(&self, config: &zenoh::Config) -> Result<Exposure> {
+        let exposure = classify(&session_plan(config)?);
+        match (&exposure, self.lab) {
+            (Exposure::Open { .. }, false) => anyhow::bail!(
+                "refusing an unauthenticated Zenoh session that other hosts can join: \
+                 {exposure}. Use a mutual-TLS config with access control \
+                 (deploy/zenoh/peer-wifi.json5, tls-*.json5), keep every endpoint on \
+                 loopback with multicast scouting off, or pass --lab for a lab mesh"
+            ),
+            (Exposure::Open { .. }, true) => tracing::warn!(
+                %exposure,
+                "lab mode: this mesh is unauthenticated; anyone who reaches it can \
+                 command the fleet"
+            ),
+            _ => tracing::debug!(%exposure, "Zenoh session admitted"),
+        }
+        Ok(exposure)
+    }
+
+    /// Opens a session with these arguments (admitted first).
     pub async fn open(&self) -> Result<zenoh::Session> {
-        let config = self.to_config()?;
+        self.open_with(self.to_config()?).await
+    }
+
+    /// Opens a session with `config` (built from these arguments and
+    /// adjusted by the caller), admitted first.
+    pub async fn open_with(&self, config: zenoh::Config) -> Result<zenoh::Session> {
+        self.admit(&config)?;
         zenoh::open(config)
             .await
             .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))
     }
+}
+
+/// Reads what [`classify`] needs out of a Zenoh configuration, resolving
+/// mode-dependent values (`{ peer: …, router: … }`) for its mode.
+pub fn session_plan(config: &zenoh::Config) -> Result<SessionPlan> {
+    let get = |key: &str| -> serde_json::Value {
+        config
+            .get_json(key)
+            .ok()
+            .and_then(|j| serde_json::from_str(&j).ok())
+            .unwrap_or(serde_json::Value::Null)
+    };
+    let mode = match get("mode").as_str() {
+        None | Some("peer") => PlanMode::Peer,
+        Some("client") => PlanMode::Client,
+        Some("router") => PlanMode::Router,
+        Some(other) => anyhow::bail!("Zenoh config mode = {other:?}: not peer, client or router"),
+    };
+    let mode_name = match mode {
+        PlanMode::Peer => "peer",
+        PlanMode::Client => "client",
+        PlanMode::Router => "router",
+    };
+    let strings = |v: &serde_json::Value| -> Vec<String> {
+        let list = match v {
+            serde_json::Value::Object(by_mode) => by_mode.get(mode_name).cloned(),
+            other => Some(other.clone()),
+        };
+        list.and_then(|l| serde_json::from_value(l).ok())
+            .unwrap_or_default()
+    };
+    let set = |key: &str| !get(key).is_null() || !get(&format!("{key}_base64")).is_null();
+    let tls = "transport/link/tls";
+    let protocols = get("transport/link/protocols");
+    Ok(SessionPlan {
+        mode,
+        listen: strings(&get("listen/endpoints")),
+        connect: strings(&get("connect/endpoints")),
+        multicast: get("scouting/multicast/enabled").as_bool().unwrap_or(true),
+        protocols: (!protocols.is_null()).then(|| strings(&protocols)),
+        tls: TlsPlan {
+            root_ca: set(&format!("{tls}/root_ca_certificate")),
+            mtls: get(&format!("{tls}/enable_mtls")).as_bool() == Some(true),
+            listen_identity: set(&format!("{tls}/listen_certificate"))
+                && set(&format!("{tls}/listen_private_key")),
+            connect_identity: set(&format!("{tls}/connect_certificate"))
+                && set(&format!("{tls}/connect_private_key")),
+        },
+        acl: AclPlan {
+            enabled: get("access_control/enabled").as_bool() == Some(true),
+            default_deny: get("access_control/default_permission").as_str() == Some("deny"),
+        },
+    })
 }
 
 fn json_list(items: &[String]) -> String {
@@ -211,6 +310,7 @@ mod tests {
             listen: vec!["tcp/0.0.0.0:0".into()],
             no_multicast_scouting: true,
             lease_ms: Some(1000),
+            lab: true,
         };
         let mut argv = vec!["x".to_string()];
         argv.extend(args.to_cli_args());
@@ -251,5 +351,55 @@ mod tests {
         };
         let err = format!("{:#}", args.to_config().unwrap_err());
         assert!(err.contains("/nonexistent/zenoh.json5"), "{err}");
+    }
+
+    #[test]
+    fn zenohs_defaults_are_refused_without_lab_mode() {
+        let args = ZenohArgs::default();
+        let config = args.to_config().unwrap();
+        let err = format!("{:#}", args.admit(&config).unwrap_err());
+        assert!(err.contains("multicast scouting is on"), "{err}");
+        assert!(err.contains("--lab"), "{err}");
+        let lab = ZenohArgs {
+            lab: true,
+            ..ZenohArgs::default()
+        };
+        assert!(lab.admit(&config).unwrap().is_open());
+    }
+
+    #[test]
+    fn a_loopback_client_is_local() {
+        let args = ZenohArgs::client_of("tcp/127.0.0.1:7447");
+        let config = args.to_config().unwrap();
+        assert_eq!(args.admit(&config).unwrap(), Exposure::Local);
+        // A router's default listen endpoint is on every interface.
+        let router = ZenohArgs {
+            mode: Some(SessionMode::Router),
+            no_multicast_scouting: true,
+            ..ZenohArgs::default()
+        };
+        let plan = session_plan(&router.to_config().unwrap()).unwrap();
+        assert_eq!(plan.mode, PlanMode::Router);
+        assert!(classify(&plan).is_open(), "{plan:?}");
+    }
+
+    #[test]
+    fn a_mutual_tls_client_is_secured() {
+        let args = ZenohArgs {
+            mode: Some(SessionMode::Client),
+            connect: vec!["tls/ground.local:7447".into()],
+            no_multicast_scouting: true,
+            ..ZenohArgs::default()
+        };
+        let mut config = args.to_config().unwrap();
+        for (k, v) in [
+            ("transport/link/tls/root_ca_certificate", "\"/c/ca.pem\""),
+            ("transport/link/tls/enable_mtls", "true"),
+            ("transport/link/tls/connect_certificate", "\"/c/r.pem\""),
+            ("transport/link/tls/connect_private_key", "\"/c/r.key\""),
+        ] {
+            config.insert_json5(k, v).unwrap();
+        }
+        assert_eq!(args.admit(&config).unwrap(), Exposure::Secured);
     }
 }

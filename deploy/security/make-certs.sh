@@ -6,15 +6,24 @@
 # OUT_DIR/ca.pem, ca.key          the fleet CA (keep ca.key offline)
 # OUT_DIR/ground.pem, ground.key  the ground station's router: CN "ground",
 #                                 subjectAltName GROUND_HOST, localhost, 127.0.0.1
-# OUT_DIR/<id>.pem, <id>.key      one per robot id and for "mission" (the
-#                                 mission station): CN = the id, which the
-#                                 router's access control matches
+# OUT_DIR/<id>.pem, <id>.key      one per robot id (its agent) and for
+#                                 "mission" (the mission station) and any
+#                                 other party (e.g. "observer"): CN = the
+#                                 name, which access control matches
+# OUT_DIR/<id>.bridge.pem, .key   one per robot id other than "mission":
+#                                 its bridge (the robot driver), CN
+#                                 "<id>.bridge", the only party that may
+#                                 publish robot/<id>/state
+#
+# Every party's certificate also names localhost and 127.0.0.1, so a bridge
+# can check the agent it reaches over loopback. The names that access
+# control matches (flockmesh-coordinator acl) are the CNs.
 #
 # ECDSA P-256 keys in PKCS#8, SHA-256 signatures, valid 825 days. Needs
 # openssl. Existing files are never overwritten.
 set -euo pipefail
 if [ $# -lt 3 ]; then
-  echo "usage: $0 OUT_DIR GROUND_HOST ID... (robot ids and 'mission')" >&2
+  echo "usage: $0 OUT_DIR GROUND_HOST ID... (robot ids, 'mission', other parties)" >&2
   exit 2
 fi
 out=$1; host=$2; shift 2
@@ -52,7 +61,15 @@ sign() {
 
 sign ground ground "extendedKeyUsage=serverAuth,clientAuth" \
   "subjectAltName=DNS:$host,DNS:localhost,IP:127.0.0.1"
+made=()
 for id in "$@"; do
-  sign "$id" "$id" "extendedKeyUsage=clientAuth,serverAuth" "subjectAltName=DNS:$id"
+  sign "$id" "$id" "extendedKeyUsage=clientAuth,serverAuth" \
+    "subjectAltName=DNS:$id,DNS:localhost,IP:127.0.0.1"
+  made+=("$id")
+  if [ "$id" != mission ]; then
+    sign "$id.bridge" "$id.bridge" "extendedKeyUsage=clientAuth,serverAuth" \
+      "subjectAltName=DNS:localhost,IP:127.0.0.1"
+    made+=("$id.bridge")
+  fi
 done
-echo "certificates in $out: ca.pem, ground.pem/key, $(printf '%s.pem/key ' "$@")"
+echo "certificates in $out: ca.pem, ground.pem/key, $(printf '%s.pem/key ' "${made[@]}")"

@@ -31,7 +31,8 @@
 //! fleet. The flat layout (`pose/<id>`) stays for small fleets;
 //! [`Keys::all_poses`] (`pose/**`) matches both.
 //!
-//! Wildcards for subscribers: [`Keys::all_poses`], [`Keys::all_robot_states`],
+//! Wildcards for subscribers (and access control): [`Keys::all_poses`],
+//! [`Keys::cell_poses_of`], [`Keys::all_robot_states`],
 //! [`Keys::all_robot_cmds`], [`Keys::all_obstacles`],
 //! [`Keys::all_candidates`], [`Keys::all_telemetry`], [`Keys::all_alive`],
 //! [`Keys::fleet_wildcard`].
@@ -288,6 +289,12 @@ impl Keys {
     /// `…/pose/<cx>/<cy>/*`: every pose published in `cell`.
     pub fn cell_poses(&self, cell: Cell) -> String {
         self.key(format_args!("pose/{}/{}/*", cell.x, cell.y))
+    }
+
+    /// `…/pose/*/*/<id>`: the agent's pose in the sharded layout, in any
+    /// cell (what access control lets the agent publish).
+    pub fn cell_poses_of(&self, id: &AgentId) -> String {
+        self.key(format_args!("pose/*/*/{id}"))
     }
 
     /// `…/robot/<id>/state`: the robot's measured

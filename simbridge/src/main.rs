@@ -4,7 +4,7 @@
 //! flockmesh-simbridge run SCENARIO [--mode lockstep|realtime|pure] [--out DIR]
 //!                         [--duration S] [--seed N] [--no-plots] [--force] [--check]
 //!                         [--agents spawn|external] [--agent-bin PATH] [--peer]
-//!                         [--listen EP] [--ready-timeout S] [--tick-timeout S]
+//!                         [--listen EP [--lab]] [--ready-timeout S] [--tick-timeout S]
 //! flockmesh-simbridge validate SCENARIO...
 //! ```
 //!
@@ -182,6 +182,11 @@ struct RunArgs {
     /// Mesh: the simbridge's listen endpoint [default: tcp/127.0.0.1:<free port>].
     #[arg(long, value_name = "ENDPOINT")]
     listen: Option<String>,
+    /// Mesh: lab mode (`flockmesh-agent run --help`): needed when --listen
+    /// is off loopback, so agents on other hosts join an unauthenticated
+    /// mesh; passed on to the agents it spawns. Warns at start.
+    #[arg(long)]
+    lab: bool,
     /// Mesh: seconds to wait for every agent's alive token.
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     ready_timeout: f64,
@@ -456,6 +461,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             let mut mesh = MeshOptions::new(options, mode, agents);
             mesh.peer = args.peer;
             mesh.listen = args.listen.clone();
+            mesh.lab = args.lab;
             mesh.ready_timeout = seconds("ready-timeout", args.ready_timeout)?;
             mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
             mesh.pose_cell_m = args.pose_cell_m;

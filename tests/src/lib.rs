@@ -358,7 +358,9 @@ pub fn launch(scenario: &Path, mode: &str, run_dir: &Path, extra: &[&str]) -> Re
 
 /// A realtime run whose agents are started by the test (`--agents
 /// external`), its simbridge listening on `endpoint`; returns once the
-/// launcher has written `agents/<last_id>.toml`.
+/// launcher has written `agents/<last_id>.toml`. In lab mode (`--lab`):
+/// the multi-host tests put the endpoint on a test network's address,
+/// where agents on other hosts join over plain TCP.
 pub fn launch_external(
     scenario: &Path,
     run_dir: &Path,
@@ -369,7 +371,7 @@ pub fn launch_external(
         scenario,
         "realtime",
         run_dir,
-        &["--agents", "external", "--listen", endpoint],
+        &["--agents", "external", "--listen", endpoint, "--lab"],
     )?;
     let file = run_dir.join("agents").join(format!("{last_id}.toml"));
     if !netns::wait_for_file(&file, Duration::from_secs(20)) {
@@ -488,6 +490,7 @@ pub fn write_file(dir: &Path, name: &str, text: &str) -> Result<PathBuf> {
 pub fn open_session(args: &flockmesh_coordinator::net::ZenohArgs) -> Result<zenoh::Session> {
     use zenoh::Wait;
     let config = args.to_config()?;
+    args.admit(&config)?;
     zenoh::open(config)
         .wait()
         .map_err(|e| anyhow::anyhow!("opening a Zenoh session: {e}"))

@@ -93,3 +93,44 @@ fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
     assert_eq!(events.last().unwrap()["event"], "landed", "{summary}");
     assert_eq!(summary["rejected"], 0, "{summary}");
 }
+
+/// A plain endpoint off loopback is refused before anything is opened,
+/// naming the endpoint and the way out (TLS, or --lab).
+#[test]
+fn the_bridge_refuses_an_unauthenticated_endpoint_off_loopback() {
+    let ok = Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        flockmesh_tests::skip(
+            "the_bridge_refuses_an_unauthenticated_endpoint_off_loopback",
+            "python3 has no zenoh module; pip install eclipse-zenoh",
+        );
+        return;
+    }
+    let script = workspace_root().join("clients/python/crazyflie_bridge.py");
+    let mut cmd = Command::new("python3");
+    cmd.arg(&script)
+        .args(["--id", "uav1", "--sim", "--seconds", "1"])
+        .args(["--connect", "tcp/192.0.2.1:7447"]);
+    let out = run(cmd, Duration::from_secs(20)).unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", describe(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("tcp/192.0.2.1:7447") && err.contains("--lab") && err.contains("--tls-ca"),
+        "{err}"
+    );
+    // Half a TLS setup is named too.
+    let mut cmd = Command::new("python3");
+    cmd.arg(&script)
+        .args(["--id", "uav1", "--sim", "--seconds", "1"])
+        .args(["--connect", "tls/127.0.0.1:7447", "--tls-ca", "ca.pem"]);
+    let out = run(cmd, Duration::from_secs(20)).unwrap();
+    assert_eq!(out.status.code(), Some(2), "{}", describe(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--tls-cert") && err.contains("--tls-key"),
+        "{err}"
+    );
+}

@@ -59,6 +59,8 @@ fn a_formation_converges_across_hosts_with_ten_percent_loss() {
                 "--no-multicast-scouting",
                 "--lease-ms",
                 "1000",
+                // Plain TCP between test hosts: a lab mesh.
+                "--lab",
             ]);
         agents.push(Process::spawn(cmd, &dir.path().join("logs"), id, None).unwrap());
     }

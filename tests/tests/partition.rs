@@ -99,6 +99,8 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
             "--no-multicast-scouting",
             "--lease-ms",
             "1000",
+            // Plain TCP between test hosts: a lab mesh.
+            "--lab",
         ]);
         cmd.arg("--config").arg(&zcfg);
         agents.push(Process::spawn(cmd, &dir.path().join("logs"), id, None).unwrap());

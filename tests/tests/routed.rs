@@ -5,9 +5,11 @@
 //! Hosts (network namespaces): `sim` (the simbridge, standing in for the
 //! robots) and `a1` on subnet a; `b1` and `b2` on subnet b; `gnd`, the
 //! ground station, on both, running `flockmesh-coordinator candidate` with
-//! `deploy/zenoh/routed-router.json5`. Every agent runs with
-//! `deploy/zenoh/routed-client.json5`, connected to the router's address on
-//! its own subnet.
+//! `deploy/zenoh/lab-routed-router.json5`. Every agent runs with
+//! `deploy/zenoh/lab-routed-client.json5`, connected to the router's address
+//! on its own subnet. These are the plain-TCP lab configs (every process
+//! passes `--lab`): the test measures routing and bandwidth, and
+//! `security.rs` checks the same topology's TLS configs.
 //!
 //! Needs root, iproute2 and tc; without them the test says so and returns
 //! (CI installs iproute2 and runs as root).
@@ -58,8 +60,9 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
     )
     .unwrap();
     let root = workspace_root();
-    let router_conf = root.join("deploy/zenoh/routed-router.json5");
-    let client_conf = root.join("deploy/zenoh/routed-client.json5");
+    // The plain routed configs: a lab mesh, so every process says --lab.
+    let router_conf = root.join("deploy/zenoh/lab-routed-router.json5");
+    let client_conf = root.join("deploy/zenoh/lab-routed-client.json5");
     let logs = dir.path().join("logs");
     let sim_ep = format!("tcp/{}:{}", hosts.ip("sim"), 7450);
     let run = dir.path().join("run");
@@ -68,7 +71,7 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
     cmd.arg("run")
         .arg(&scenario)
         .args(["--mode", "realtime", "--no-plots", "--agents", "external"])
-        .args(["--listen", &sim_ep, "--out"])
+        .args(["--listen", &sim_ep, "--lab", "--out"])
         .arg(&run);
     let mut sim = Process::spawn(cmd, &logs, "simbridge", None).unwrap();
     assert!(
@@ -82,7 +85,7 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
     let mut cmd = hosts.command("gnd", bin("flockmesh-coordinator").unwrap());
     cmd.arg("--config")
         .arg(&router_conf)
-        .args(["--connect", &sim_ep, "--fleet", "default"])
+        .args(["--connect", &sim_ep, "--lab", "--fleet", "default"])
         .args(["candidate", "--id", "zz-ground"]);
     let ground = Process::spawn(cmd, &logs, "ground", None).unwrap();
 
@@ -99,7 +102,7 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
             .arg(run.join("agents").join(format!("{id}.toml")))
             .arg("--config")
             .arg(&client_conf)
-            .args(["--connect", &format!("tcp/{router}:7447")]);
+            .args(["--connect", &format!("tcp/{router}:7447"), "--lab"]);
         agents.push(Process::spawn(cmd, &logs, id, None).unwrap());
     }
     let status = sim.wait(Duration::from_secs(120)).unwrap();

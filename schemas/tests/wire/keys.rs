@@ -172,3 +172,29 @@ fn the_fleet_wildcard_covers_the_whole_fleet_and_nothing_else() {
     // no topic is published there.
     assert!(all.includes(ke("flockmesh/v3/lund")));
 }
+
+#[test]
+fn one_agents_sharded_poses_are_covered_in_every_cell_and_no_one_elses() {
+    use flockmesh_schemas::keys::Cell;
+    let keys = Keys::new(&FleetName::new("lund").unwrap());
+    let me = AgentId::new("uav1").unwrap();
+    let other = AgentId::new("uav2").unwrap();
+    let mine = ke_owned(keys.cell_poses_of(&me));
+    for cell in [
+        Cell { x: 0, y: 0 },
+        Cell { x: -3, y: 7 },
+        Cell {
+            x: i32::MIN,
+            y: i32::MAX,
+        },
+    ] {
+        assert!(mine.includes(ke(&keys.cell_pose(cell, &me))));
+        assert!(!mine.intersects(ke(&keys.cell_pose(cell, &other))));
+    }
+    assert!(!mine.intersects(ke(&keys.pose(&me))));
+    assert!(ke(&keys.all_poses()).includes(&mine));
+}
+
+fn ke_owned(s: String) -> zenoh_keyexpr::OwnedKeyExpr {
+    zenoh_keyexpr::OwnedKeyExpr::new(s).unwrap()
+}

@@ -113,6 +113,7 @@ async fn open(
         listen: listen.map(str::to_owned).into_iter().collect(),
         no_multicast_scouting: true,
         lease_ms: None,
+        lab: false,
     }
     .open()
     .await

@@ -142,6 +142,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         listen: vec![listen.clone()],
         no_multicast_scouting: true,
         lease_ms: Some(options.lease()),
+        lab: options.lab,
     };
     let mut config = zargs.to_config()?;
     // Every agent connects at once; Zenoh's default of 100 pending
@@ -150,9 +151,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     config
         .insert_json5("transport/unicast/accept_pending", &pending.to_string())
         .map_err(|e| anyhow!("transport/unicast/accept_pending = {pending}: {e}"))?;
-    let session = zenoh::open(config)
-        .await
-        .map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
+    let session = zargs.open_with(config).await?;
     eprintln!("simbridge: listening on {listen}");
     let fleet = FleetName::new(FLEET).map_err(|e| anyhow!("{e}"))?;
     let keys = Keys::new(&fleet);
@@ -284,6 +283,9 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
                 "--lease-ms".into(),
                 options.lease().to_string(),
             ]);
+            if options.lab {
+                args.push("--lab".into());
+            }
             // The kernel stops the agent if this process dies without
             // cleaning up (SIGKILL); see `flockmesh-agent run --help`.
             #[cfg(target_os = "linux")]

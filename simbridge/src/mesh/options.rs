@@ -39,6 +39,10 @@ pub struct MeshOptions {
     pub peer: bool,
     /// The simbridge's listen endpoint; default `tcp/127.0.0.1:<free>`.
     pub listen: Option<String>,
+    /// Lab mode for the simbridge's session and the agents it spawns: a
+    /// `listen` endpoint off loopback makes the mesh open to other hosts,
+    /// which Flockmesh refuses without it.
+    pub lab: bool,
     /// How long to wait for every `alive/<id>` token.
     pub ready_timeout: Duration,
     /// Lockstep: how long a tick may go without progress (no pose and no
@@ -76,6 +80,7 @@ impl MeshOptions {
             agents,
             peer: false,
             listen: None,
+            lab: false,
             ready_timeout: Duration::from_secs(30),
             tick_timeout: Duration::from_secs(30),
             grace: Duration::from_secs(2),
