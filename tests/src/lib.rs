@@ -19,6 +19,9 @@ use anyhow::{bail, Context, Result};
 
 pub mod netns;
 pub mod starve;
+mod tools;
+
+pub use tools::{openssl_missing, python_zenoh_missing};
 
 /// A test that cannot run on this machine (no root, a missing tool) says
 /// why and returns; under CI (`CI=true`, where `.ci/run` installs every

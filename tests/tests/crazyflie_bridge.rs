@@ -14,15 +14,9 @@ use flockmesh_tests::{command, describe, free_port, open_router, run, workspace_
 
 #[test]
 fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        flockmesh_tests::skip(
-            "the_bridge_flies_the_agents_commands_and_lands_when_they_stop",
-            "python3 has no zenoh module; pip install eclipse-zenoh",
-        );
+    if flockmesh_tests::python_zenoh_missing(
+        "the_bridge_flies_the_agents_commands_and_lands_when_they_stop",
+    ) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -98,15 +92,9 @@ fn the_bridge_flies_the_agents_commands_and_lands_when_they_stop() {
 /// naming the endpoint and the way out (TLS, or --lab).
 #[test]
 fn the_bridge_refuses_an_unauthenticated_endpoint_off_loopback() {
-    let ok = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        flockmesh_tests::skip(
-            "the_bridge_refuses_an_unauthenticated_endpoint_off_loopback",
-            "python3 has no zenoh module; pip install eclipse-zenoh",
-        );
+    if flockmesh_tests::python_zenoh_missing(
+        "the_bridge_refuses_an_unauthenticated_endpoint_off_loopback",
+    ) {
         return;
     }
     let script = workspace_root().join("clients/python/crazyflie_bridge.py");

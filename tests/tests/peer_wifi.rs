@@ -29,22 +29,8 @@ fn peers_find_each_other_by_multicast_across_hosts() {
         flockmesh_tests::skip("peers_find_each_other_by_multicast_across_hosts", &why);
         return;
     }
-    let python = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !python {
-        flockmesh_tests::skip(
-            "peers_find_each_other_by_multicast_across_hosts",
-            "python3 has no zenoh module (the robot stand-in); pip install eclipse-zenoh",
-        );
-        return;
-    }
-    if Command::new("openssl").arg("version").output().is_err() {
-        flockmesh_tests::skip(
-            "peers_find_each_other_by_multicast_across_hosts",
-            "needs openssl for deploy/security/make-certs.sh",
-        );
+    let test = "peers_find_each_other_by_multicast_across_hosts";
+    if flockmesh_tests::python_zenoh_missing(test) || flockmesh_tests::openssl_missing(test) {
         return;
     }
     let hosts = Hosts::new(&["a", "b"]).unwrap_or_else(|e| panic!("namespaces: {e}"));

@@ -23,22 +23,14 @@ use std::time::Duration;
 use flockmesh_coordinator::net::ZenohArgs;
 use flockmesh_schemas::{decode, AgentId, Assignment, Estop, FleetName, Goal, Keys, Obstacles};
 use flockmesh_tests::{
-    command, describe, free_port, open_session, run, wait_until, workspace_root, write_file,
-    Process, Recorder,
+    command, describe, free_port, open_session, openssl_missing, run, wait_until, workspace_root,
+    write_file, Process, Recorder,
 };
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
 const FLEET: &str = "lab";
 const WAIT: Duration = Duration::from_secs(20);
-
-fn openssl_missing(test: &str) -> bool {
-    if Command::new("openssl").arg("version").output().is_err() {
-        flockmesh_tests::skip(test, "needs openssl for deploy/security/make-certs.sh");
-        return true;
-    }
-    false
-}
 
 fn make_certs(out: &Path, names: &[&str]) {
     let o = out.display().to_string();
@@ -567,15 +559,7 @@ fn the_crazyflie_bridge_speaks_mutual_tls_with_its_own_certificate() {
     if openssl_missing(test) {
         return;
     }
-    let python = Command::new("python3")
-        .args(["-c", "import zenoh"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !python {
-        flockmesh_tests::skip(
-            test,
-            "python3 has no zenoh module; pip install eclipse-zenoh",
-        );
+    if flockmesh_tests::python_zenoh_missing(test) {
         return;
     }
     let fleet = Fleet::new();

@@ -1,0 +1,33 @@
+//! The outside tools some tests need (Python's Zenoh, openssl): each check
+//! skips the test with how to get the tool, which under `CI=true` fails.
+
+use crate::skip;
+
+/// True (after [`skip`]) when `python3` cannot import `zenoh`, which the
+/// Python clients' tests need (`pip install eclipse-zenoh`; CI installs it).
+pub fn python_zenoh_missing(test: &str) -> bool {
+    let ok = std::process::Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        skip(
+            test,
+            "python3 has no zenoh module; pip install eclipse-zenoh",
+        );
+    }
+    !ok
+}
+
+/// True (after [`skip`]) when `openssl`, which
+/// `deploy/security/make-certs.sh` needs, is missing.
+pub fn openssl_missing(test: &str) -> bool {
+    let ok = std::process::Command::new("openssl")
+        .arg("version")
+        .output()
+        .is_ok();
+    if !ok {
+        skip(test, "needs openssl for deploy/security/make-certs.sh");
+    }
+    !ok
+}
