@@ -433,7 +433,10 @@ pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
             key: shown(key),
             source,
         })?;
-    let rest: Vec<&str> = chunks.take(4).collect();
+    // One chunk more than the longest topic has, so a key with chunks past
+    // a topic's last (`pose/0/0/uav-1/x`) matches no topic instead of
+    // being read as the shorter key.
+    let rest: Vec<&str> = chunks.take(5).collect();
     let unknown = || KeyError::UnknownTopic {
         key: shown(key),
         rest: shown(key.splitn(4, '/').nth(3).unwrap_or("")),
@@ -572,6 +575,21 @@ mod tests {
             parse_key("flockmesh/v3/lund/robot/x/odom"),
             Err(KeyError::UnknownTopic { .. })
         ));
+    }
+
+    #[test]
+    fn chunks_past_a_topics_last_are_refused() {
+        // Found by fuzzing (fuzz/fuzz_targets/keys.rs): the parser read
+        // only the first four chunks after the fleet, so a sharded pose key
+        // with more was taken for the pose of its fourth chunk.
+        for extra in ["pose/-3/11/h/v3", "pose/0/0/uav1/x/y", "robot/a/state/x"] {
+            let key = format!("flockmesh/v3/lund/{extra}");
+            let err = parse_key(&key).unwrap_err();
+            assert!(
+                matches!(&err, KeyError::UnknownTopic { rest, .. } if rest == extra),
+                "{key}: {err:?}"
+            );
+        }
     }
 
     #[test]
