@@ -108,3 +108,34 @@ fn errors_name_the_field_and_the_value() {
         "formation.kind = \"ring\": must be \"lattice\" or \"shape\""
     );
 }
+
+#[test]
+fn values_past_the_physical_bounds_are_refused() {
+    let uav = "id = \"uav1\"\nkind = \"uav\"\n";
+    assert_eq!(
+        err(&format!(
+            "{uav}[limits]\ngeofence = {{ min = [-1e160, -1.0, 0.0], max = [1.0, 1.0, 2.0] }}\n"
+        )),
+        "limits.geofence.min = [-1e160, -1, 0]: every component must be finite and within \
+         +-10000 m (limits::MAX_POSITION_M)"
+    );
+    assert_eq!(
+        err(&format!("{uav}[limits]\nmax_speed = 1e160\n")),
+        "limits.max_speed = 1e160: must be at most 100 m/s (limits::MAX_SPEED_M_S)"
+    );
+    assert_eq!(
+        err(&format!(
+            "{uav}[formation]\nkind = \"shape\"\n[formation.points]\nuav1 = [0.0, 0.0, 0.0]\n\
+             uav2 = [1e160, 0.0, 0.0]\n"
+        )),
+        "formation.points.uav2 = [1e160, 0, 0]: every component must be finite and within \
+         +-10000 m (limits::MAX_POSITION_M)"
+    );
+    assert_eq!(
+        err(
+            "id = \"ugv1\"\nkind = \"ugv\"\n[ugv]\nd_ugv = 1e160\nangle_deg = 0.0\n\
+             peer_radius = 0.1\n"
+        ),
+        "ugv.d_ugv = 1e160: must be at most 10000 m (limits::MAX_LENGTH_M)"
+    );
+}

@@ -23,6 +23,10 @@ use flockmesh_schemas::{
 };
 use serde::Deserialize;
 
+mod bounds;
+pub use bounds::number_text;
+use bounds::{direction, position, radius, velocity};
+
 /// Why a mission command could not be built. Messages name the argument
 /// (or file field) and the offending value.
 #[derive(Debug, thiserror::Error)]
@@ -44,6 +48,17 @@ pub enum MissionError {
         value: f64,
         /// What is wrong with it.
         why: &'static str,
+    },
+    /// A finite value past the protocol's physical bounds
+    /// (`flockmesh_schemas::limits`): a goal at 1e160 m.
+    #[error("{arg}: {value} is out of bounds: {why}")]
+    OutOfBounds {
+        /// The argument or field.
+        arg: String,
+        /// The value given.
+        value: String,
+        /// The bound it breaks, named.
+        why: String,
     },
     /// An id is not a valid agent or obstacle id.
     #[error("{arg}: {source}")]
@@ -219,9 +234,9 @@ impl GoalSpec {
         orientation_deg: Option<f64>,
         orientation_agent: Option<&str>,
     ) -> Result<Self, MissionError> {
-        let position = parse_vec3("--position", position)?;
+        let position = self::position("--position", parse_vec3("--position", position)?)?;
         let velocity = match velocity {
-            Some(v) => parse_vec3("--velocity", v)?,
+            Some(v) => self::velocity("--velocity", parse_vec3("--velocity", v)?)?,
             None => [0.0; 3],
         };
         let orientation = match (orientation_deg, orientation_agent) {
@@ -324,8 +339,14 @@ pub fn parse_waypoints(path: &str, text: &str) -> Result<Vec<Waypoint>, MissionE
         last = Some(w.t_s);
         out.push(Waypoint {
             t_s: w.t_s,
-            q: finite_vec(&format!("waypoints[{index}].q"), w.q)?,
-            p: finite_vec(&format!("waypoints[{index}].p"), w.p)?,
+            q: position(
+                &format!("waypoints[{index}].q"),
+                finite_vec(&format!("waypoints[{index}].q"), w.q)?,
+            )?,
+            p: velocity(
+                &format!("waypoints[{index}].p"),
+                finite_vec(&format!("waypoints[{index}].p"), w.p)?,
+            )?,
         });
     }
     Ok(out)
@@ -368,14 +389,8 @@ impl WaypointPlan {
 /// A sphere obstacle from `obstacles add-sphere`.
 pub fn sphere(id: &str, centre: &str, radius: f64) -> Result<Obstacle, MissionError> {
     let id = obstacle_id("--id", id)?;
-    let centre = parse_vec3("--centre", centre)?;
-    if !(radius.is_finite() && radius > 0.0) {
-        return Err(MissionError::BadNumber {
-            arg: "--radius".into(),
-            value: radius,
-            why: "must be a finite number > 0",
-        });
-    }
+    let centre = position("--centre", parse_vec3("--centre", centre)?)?;
+    let radius = self::radius("--radius", radius)?;
     Ok(Obstacle {
         id,
         shape: Shape::Sphere { centre, radius },
@@ -507,33 +522,25 @@ pub fn parse_obstacles(path: &str, text: &str) -> Result<Vec<Obstacle>, MissionE
         let shape = match o.kind {
             RawKind::Sphere => {
                 let centre = finite_vec(&field("centre"), o.centre.unwrap_or_default())?;
-                let radius = o.radius.unwrap_or_default();
-                if !(radius.is_finite() && radius > 0.0) {
-                    return Err(MissionError::BadNumber {
-                        arg: field("radius"),
-                        value: radius,
-                        why: "must be a finite number > 0",
-                    });
-                }
+                let centre = position(&field("centre"), centre)?;
+                let radius = radius(&field("radius"), o.radius.unwrap_or_default())?;
                 Shape::Sphere { centre, radius }
             }
             RawKind::Wall => {
                 let point = finite_vec(&field("point"), o.point.unwrap_or_default())?;
+                let point = position(&field("point"), point)?;
                 let normal = finite_vec(&field("normal"), o.normal.unwrap_or_default())?;
-                if normal.iter().all(|x| *x == 0.0) {
-                    return Err(MissionError::BadNumber {
-                        arg: field("normal"),
-                        value: 0.0,
-                        why: "must be non-zero",
-                    });
-                }
+                let normal = direction(&field("normal"), normal)?;
                 Shape::Wall { point, normal }
             }
         };
         out.push(Obstacle {
             id,
             shape,
-            velocity: finite_vec(&field("velocity"), o.velocity)?,
+            velocity: velocity(
+                &field("velocity"),
+                finite_vec(&field("velocity"), o.velocity)?,
+            )?,
         });
     }
     out.sort_by(|a, b| a.id.cmp(&b.id));
@@ -608,6 +615,44 @@ mod tests {
         let plain = GoalSpec::parse("0,0,1", None, None, None).unwrap();
         assert_eq!(plain.velocity, [0.0; 3]);
         assert!(plain.to_goal(header(0)).orientation.is_none());
+    }
+
+    #[test]
+    fn goals_and_obstacles_past_the_physical_bounds_are_refused() {
+        let e = GoalSpec::parse("1e160,0,1", None, None, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--position: 1e160,0,1 is out of bounds: every component must be within +-10000 m \
+             (limits::MAX_POSITION_M)"
+        );
+        let e = GoalSpec::parse("0,0,1", Some("0,-1e160,0"), None, None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--velocity: 0,-1e160,0 is out of bounds: every component must be within +-100 m/s \
+             (limits::MAX_SPEED_M_S)"
+        );
+        // At the bound is still a place.
+        GoalSpec::parse("10000,-10000,1", Some("100,0,0"), None, None).unwrap();
+        let e = parse_waypoints("w.toml", "[[waypoints]]\nt_s = 0.0\nq = [0.0, 2e4, 1.0]\n")
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("waypoints[0].q: 0,20000,1 is out of bounds"),
+            "{e}"
+        );
+        let e = sphere("o", "0,0,0", 1e160).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--radius: 1e160 is out of bounds: must be at most 10000 m (limits::MAX_LENGTH_M)"
+        );
+        let wall = "[[obstacles]]\nid = \"w\"\nkind = \"wall\"\npoint = [0.0, 0.0, 0.0]\n\
+                    normal = [1e-300, 0.0, 0.0]\n";
+        let e = parse_obstacles("o.toml", wall).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "obstacles[0].normal: 1e-300,0,0 is out of bounds: a direction's norm (0) must \
+             be finite and at least 1e-6 (limits::MIN_DIRECTION_NORM)"
+        );
     }
 
     #[test]

@@ -12,10 +12,11 @@
 //! - 0: success (for `run`, also when `[expect]` checks fail, unless `--check`);
 //! - 1: the scenario is invalid, the run failed, or the output folder
 //!   could not be written (or is not empty and `--force` was not given);
+//!   a failed run leaves `<out>.partial-<pid>/`, marked INCOMPLETE;
 //! - 2: bad command line (clap);
 //! - 3: `run --check` and at least one `[expect]` check failed.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
@@ -202,6 +203,8 @@ struct RunArgs {
     #[arg(long, value_name = "S", default_value_t = 30.0)]
     tick_timeout: f64,
     /// Run folder [default: runs/<name>-<seed>/ under the current directory].
+    /// The run writes `<DIR>.partial-<pid>/` (with an INCOMPLETE marker) and
+    /// renames it to DIR only when complete; a killed run leaves that.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Simulated time in seconds (overrides scenario.duration_s).
@@ -225,7 +228,9 @@ struct RunArgs {
     #[arg(long, value_enum)]
     law: Option<LawArg>,
 
-    /// Write into a non-empty run folder (the run's own files are replaced).
+    /// Replace a non-empty run folder as a whole: the new run is written
+    /// beside it and swapped in when complete; nothing of the old run
+    /// (plots, timing.json, agents/, logs/) remains.
     #[arg(long)]
     force: bool,
     /// Exit with code 3 when an [expect] check fails.
@@ -292,8 +297,12 @@ fn study(
                     s.duration_s(),
                     dir.display()
                 );
+                // The study owns its cells' folders: a rerun replaces them.
                 let mesh = MeshOptions::new(
-                    RunOptions::new(&dir),
+                    RunOptions {
+                        replace: true,
+                        ..RunOptions::new(&dir)
+                    },
                     MeshMode::Realtime,
                     Agents::Spawn {
                         binary: binary.clone(),
@@ -374,33 +383,6 @@ fn validate(paths: &[PathBuf]) -> ExitCode {
     }
 }
 
-/// Refuses a non-empty folder unless `force`; with `force`, removes the
-/// files a run writes (and nothing else) so no stale file survives.
-fn prepare_out_dir(dir: &Path, force: bool) -> Result<()> {
-    if !dir.exists() {
-        return Ok(());
-    }
-    let mut entries = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot read the output folder {}", dir.display()))?;
-    if entries.next().is_none() {
-        return Ok(());
-    }
-    if !force {
-        bail!(
-            "the output folder {} is not empty (use --force to overwrite, or --out DIR)",
-            dir.display()
-        );
-    }
-    for name in files::ALL {
-        let path = dir.join(name);
-        if path.is_file() {
-            std::fs::remove_file(&path)
-                .with_context(|| format!("cannot remove {}", path.display()))?;
-        }
-    }
-    Ok(())
-}
-
 fn run(args: &RunArgs) -> Result<ExitCode> {
     let mut scenario = match args.law {
         None => Scenario::load(&args.scenario)?,
@@ -421,10 +403,11 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
     let out_dir = args.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs").join(format!("{}-{}", scenario.name(), scenario.seed()))
     });
-    prepare_out_dir(&out_dir, args.force)?;
     tracing::info!(scenario = scenario.name(), out = %out_dir.display(), "running");
     let options = RunOptions {
-        out_dir: out_dir.clone(),
+        out_dir,
+        replace: args.force,
+        plots: !args.no_plots,
         progress: true,
         duration_s: None,
     };
@@ -465,20 +448,12 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         }
     };
 
-    let plots = if args.no_plots {
-        Vec::new()
-    } else {
-        match flockmesh_simbridge::report::render(&out_dir) {
-            Ok(p) => p,
-            Err(e) => {
-                // The run folder is complete; a plotting failure is reported
-                // but does not undo the run.
-                eprintln!("warning: plots not rendered: {e:#}");
-                Vec::new()
-            }
-        }
-    };
-    print_summary(&summary, plots.len());
+    if let Some(e) = &summary.plot_error {
+        // The run folder is complete; a plotting failure is reported but
+        // does not undo the run.
+        eprintln!("warning: plots not rendered: {e}");
+    }
+    print_summary(&summary, summary.plots.len());
     if args.check && !summary.metrics.all_checks_passed {
         return Ok(ExitCode::from(EXIT_CHECK_FAILED));
     }

@@ -2,7 +2,11 @@
 
 mod common;
 
-use std::process::Command;
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use flockmesh_simbridge::run_folder::{files, ReadError, RunFolder, INCOMPLETE};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_flockmesh-simbridge"))
@@ -60,12 +64,54 @@ fn run_writes_the_run_folder_and_prints_the_summary() {
     assert_eq!(resolved["scenario"]["ticks"], 25);
 }
 
+/// Every file under `dir`, as paths relative to it, sorted.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).expect("read_dir") {
+            let path = entry.expect("entry").path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                let rel = path.strip_prefix(dir).expect("under dir");
+                out.push(rel.display().to_string());
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(dir)
+        .expect("read_dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    out.sort();
+    out
+}
+
 #[test]
-fn run_refuses_a_non_empty_folder_unless_forced() {
+fn run_refuses_a_non_empty_folder_unless_forced_and_force_replaces_all_of_it() {
     let (dir, scenario) = common::write_temp("two.toml", common::TWO_UAVS);
     let out = dir.path().join("out");
-    std::fs::create_dir(&out).expect("mkdir");
-    std::fs::write(out.join("keep.txt"), "user file").expect("write");
+    // A previous (mesh) run's folder, with files a pure run does not write.
+    std::fs::create_dir_all(out.join("agents")).expect("mkdir");
+    std::fs::create_dir_all(out.join("logs")).expect("mkdir");
+    let stale = [
+        "keep.txt",
+        "paths.png",
+        "timing.json",
+        "trajectory.csv",
+        "agents/uav9.toml",
+        "logs/uav9.log",
+        "logs/pids",
+    ];
+    for name in stale {
+        std::fs::write(out.join(name), "stale").expect("write");
+    }
     let refused = bin()
         .arg("run")
         .arg(&scenario)
@@ -77,7 +123,9 @@ fn run_refuses_a_non_empty_folder_unless_forced() {
         .expect("run");
     assert_eq!(refused.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&refused.stderr).contains("is not empty"));
-    assert!(!out.join("trajectory.csv").exists());
+    // Refused before anything was written: the folder as it was, no sibling.
+    assert_eq!(tree(&out).len(), stale.len());
+    assert_eq!(names(dir.path()), ["out", "two.toml"]);
 
     let forced = bin()
         .arg("run")
@@ -85,15 +133,115 @@ fn run_refuses_a_non_empty_folder_unless_forced() {
         .args(["--mode", "pure"])
         .arg("--out")
         .arg(&out)
-        .args(["--no-plots", "--force"])
+        .args(["--force", "--duration", "0.5"])
         .output()
         .expect("run");
-    assert!(forced.status.success());
-    assert!(out.join("trajectory.csv").is_file());
-    // --force replaces the run's own files only.
+    assert!(
+        forced.status.success(),
+        "{}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
+    // Nothing of the old run remains: only the new run's files and plots.
+    let all = tree(&out);
+    let (plots, data): (Vec<&String>, Vec<&String>) = all.iter().partition(|n| n.ends_with(".png"));
     assert_eq!(
-        std::fs::read_to_string(out.join("keep.txt")).expect("kept"),
-        "user file"
+        data,
+        [
+            "events.jsonl",
+            "metrics.json",
+            "resolved.json",
+            "series.csv",
+            "trajectory.csv"
+        ]
+    );
+    assert!(plots.iter().any(|p| *p == "paths.png"), "{all:?}");
+    for plot in plots {
+        let bytes = std::fs::read(out.join(plot)).expect("png");
+        assert!(
+            bytes.starts_with(b"\x89PNG"),
+            "{plot} is not the new run's plot"
+        );
+    }
+    // No partial or set-aside folder is left beside it.
+    assert_eq!(names(dir.path()), ["out", "two.toml"]);
+    RunFolder::open(&out).expect("the new run folder reads");
+}
+
+#[test]
+fn a_killed_run_leaves_a_folder_that_says_it_is_incomplete() {
+    let (dir, scenario) = common::write_temp("four.toml", common::FOUR_UAVS);
+    let out = dir.path().join("out");
+    // Long enough (5 x 10^5 ticks) that it is still writing when it is killed.
+    let mut child = bin()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--mode", "pure", "--no-plots", "--duration", "10000"])
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn the binary");
+    let partial = dir.path().join(format!("out.partial-{}", child.id()));
+    let trajectory = partial.join(files::TRAJECTORY);
+    // The event: trajectory.csv has rows on disk (its 64 KiB buffer was
+    // flushed at least once), so the run is writing.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let written = std::fs::metadata(&trajectory).map_or(0, |m| m.len());
+        if written > 64 * 1024 {
+            break;
+        }
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            panic!("the run ended ({status}) before it was seen writing");
+        }
+        assert!(
+            Instant::now() < deadline,
+            "{} not written within 60 s",
+            trajectory.display()
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().expect("SIGKILL");
+    let status = child.wait().expect("wait");
+    assert!(!status.success(), "killed, not finished: {status}");
+
+    // The run folder itself never appeared; the partial one says what it is.
+    assert!(!out.exists(), "{} exists after a killed run", out.display());
+    let marker = std::fs::read_to_string(partial.join(INCOMPLETE)).expect("marker");
+    assert!(
+        marker.contains(&format!("pid = {}", child.id())),
+        "{marker}"
+    );
+    assert!(marker.contains("started_unix_s = "), "{marker}");
+    // The CSV is cut wherever the kill landed; the marker says not to trust it.
+    assert!(!partial.join(files::METRICS).exists());
+
+    let err = RunFolder::open(&partial).expect_err("an incomplete folder is refused");
+    assert!(matches!(err, ReadError::Incomplete { .. }), "{err}");
+    let text = err.to_string();
+    assert!(text.contains("an incomplete run folder"), "{text}");
+    assert!(text.contains(&format!("pid = {}", child.id())), "{text}");
+    let report = flockmesh_simbridge::report::render(&partial).expect_err("report refuses");
+    assert!(
+        format!("{report:#}").contains("an incomplete run folder"),
+        "{report:#}"
+    );
+
+    // A new run to the same folder is not confused by the killed one.
+    let rerun = bin()
+        .arg("run")
+        .arg(&scenario)
+        .args(["--mode", "pure", "--no-plots", "--duration", "0.2"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("run");
+    assert!(rerun.status.success());
+    RunFolder::open(&out).expect("the rerun is complete");
+    assert!(
+        partial.join(INCOMPLETE).is_file(),
+        "the killed run's folder is left as evidence"
     );
 }
 

@@ -163,7 +163,9 @@ fn sigint_leaves_no_agent_behind() {
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn the simbridge");
-    let pids_file = out.join("logs").join("pids");
+    // The run writes its folder under a partial name until it is complete.
+    let partial = dir.path().join(format!("run.partial-{}", child.id()));
+    let pids_file = partial.join("logs").join("pids");
     let deadline = Instant::now() + Duration::from_secs(30);
     let pids: Vec<i32> = loop {
         let pids: Vec<i32> = std::fs::read_to_string(&pids_file)
@@ -193,6 +195,66 @@ fn sigint_leaves_no_agent_behind() {
     for pid in pids {
         assert!(!process_alive(pid), "agent pid {pid} outlived the launcher");
     }
+    // The interrupted run is not passed off as a run folder.
+    assert!(!out.exists(), "an interrupted run left {}", out.display());
+    let marker = std::fs::read_to_string(partial.join("INCOMPLETE")).expect("the marker");
+    assert!(marker.contains("stopped_unix_s = "), "{marker}");
+    let err = flockmesh_simbridge::run_folder::RunFolder::open(&partial).expect_err("refused");
+    assert!(
+        err.to_string().contains("an incomplete run folder"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_sigkilled_mesh_run_leaves_its_agents_logs_and_rows_marked_incomplete() {
+    let agent = agent_bin();
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let mut child = Command::new(simbridge())
+        .arg("run")
+        .arg(scenario())
+        .args(["--mode", "lockstep", "--no-plots", "--duration", "600"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--agent-bin")
+        .arg(&agent)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn the simbridge");
+    let partial = dir.path().join(format!("run.partial-{}", child.id()));
+    let trajectory = partial.join("trajectory.csv");
+    // The event: ticks have reached trajectory.csv on disk (past its first
+    // 64 KiB buffer), so the run is in the middle of writing.
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while std::fs::metadata(&trajectory).map_or(0, |m| m.len()) <= 64 * 1024 {
+        if let Some(status) = child.try_wait().expect("try_wait") {
+            panic!("the run ended ({status}) before it was seen writing");
+        }
+        assert!(Instant::now() < deadline, "no rows within 120 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().expect("SIGKILL");
+    child.wait().expect("wait for the launcher");
+
+    assert!(!out.exists(), "a killed run left {}", out.display());
+    let marker = std::fs::read_to_string(partial.join("INCOMPLETE")).expect("the marker");
+    assert!(
+        marker.contains(&format!("pid = {}", child.id())),
+        "{marker}"
+    );
+    // Killed outright: no clean stop was recorded.
+    assert!(!marker.contains("stopped_unix_s"), "{marker}");
+    assert!(partial.join("agents/uav1.toml").is_file());
+    assert!(partial.join("logs/uav1.log").is_file());
+    assert!(!partial.join("metrics.json").exists());
+    assert!(!partial.join("timing.json").exists());
+    let err = flockmesh_simbridge::run_folder::RunFolder::open(&partial).expect_err("refused");
+    assert!(
+        err.to_string().contains("an incomplete run folder"),
+        "{err}"
+    );
 }
 
 #[test]

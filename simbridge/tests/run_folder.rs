@@ -10,6 +10,7 @@ use std::path::Path;
 use flockmesh_simbridge::metrics::compute;
 use flockmesh_simbridge::run_folder::{
     files, read_events, read_resolved, read_trajectory, write_run, ReadError, RunFolder,
+    StageError, Staged, INCOMPLETE,
 };
 use flockmesh_simbridge::runner::simulate;
 use flockmesh_simbridge::scenario::{ResolvedScenario, Scenario};
@@ -209,4 +210,78 @@ fn a_missing_file_is_an_io_error_naming_it() {
     let err = RunFolder::open(dir.path()).unwrap_err();
     assert!(matches!(err, ReadError::Io { .. }), "{err}");
     assert!(err.to_string().contains(files::SERIES), "{err}");
+}
+
+/// The names in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut out: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn a_staged_folder_appears_only_when_committed_and_replaces_the_old_one_whole() {
+    let parent = tempfile::tempdir().unwrap();
+    let target = parent.path().join("run");
+    let scenario = common::scenario(common::TWO_UAVS);
+    let run = simulate(&scenario).unwrap();
+    let metrics = compute(&scenario, &run);
+
+    // First run: into an absent folder.
+    let stage = Staged::begin(&target, false).unwrap();
+    let pid = std::process::id();
+    assert_eq!(
+        stage.dir(),
+        parent.path().join(format!("run.partial-{pid}"))
+    );
+    write_run(stage.dir(), &scenario, &run, &metrics).unwrap();
+    assert!(!target.exists(), "visible before it is complete");
+    assert!(matches!(
+        RunFolder::open(stage.dir()).unwrap_err(),
+        ReadError::Incomplete { .. }
+    ));
+    assert_eq!(stage.commit().unwrap(), target);
+    RunFolder::open(&target).unwrap();
+    assert!(!target.join(INCOMPLETE).exists());
+    assert_eq!(names(parent.path()), ["run"]);
+
+    // A second run is refused without replace, before anything is created.
+    std::fs::write(target.join("stale.png"), "old").unwrap();
+    let err = Staged::begin(&target, false).unwrap_err();
+    assert!(matches!(err, StageError::NotEmpty { .. }), "{err}");
+    assert_eq!(names(parent.path()), ["run"]);
+
+    // With replace: nothing of the first run remains.
+    let stage = Staged::begin(&target, true).unwrap();
+    std::fs::write(stage.dir().join("new.txt"), "new").unwrap();
+    stage.commit().unwrap();
+    assert_eq!(names(&target), ["new.txt"]);
+    assert_eq!(names(parent.path()), ["run"]);
+}
+
+#[test]
+fn a_stage_dropped_before_commit_says_the_run_stopped() {
+    let parent = tempfile::tempdir().unwrap();
+    let target = parent.path().join("run");
+    let stage = Staged::begin(&target, false).unwrap();
+    let partial = stage.dir().to_path_buf();
+    drop(stage);
+    assert!(!target.exists());
+    let marker = std::fs::read_to_string(partial.join(INCOMPLETE)).unwrap();
+    assert!(
+        marker.contains(&format!("pid = {}", std::process::id())),
+        "{marker}"
+    );
+    assert!(marker.contains("stopped_unix_s = "), "{marker}");
+    let err = RunFolder::open(&partial).unwrap_err().to_string();
+    assert!(err.contains("an incomplete run folder"), "{err}");
+    assert!(err.contains("stopped_unix_s"), "{err}");
+
+    // A file where the folder should be is refused by name.
+    std::fs::write(&target, "a file").unwrap();
+    let err = Staged::begin(&target, true).unwrap_err();
+    assert!(matches!(err, StageError::NotAFolder { .. }), "{err}");
 }

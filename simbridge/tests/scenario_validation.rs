@@ -296,7 +296,8 @@ normal = [0.0, 0.0, 0.0]
     );
     assert_refused(
         &wall,
-        "FILE: obstacles[0].normal = [0, 0, 0]: must be a nonzero vector",
+        "FILE: obstacles[0].normal = [0, 0, 0]: must be a direction: its norm (0) must be finite \
+         and at least 1e-6 (limits::MIN_DIRECTION_NORM)",
     );
     let moving_wall = format!(
         "{BASE_HEADER}{ONE_UAV}
@@ -521,4 +522,123 @@ fn the_law_resolves_with_its_own_defaults() {
     let g = s.gains(AgentKind::Uav);
     assert_eq!(g.law, flockmesh_agent::law::Law::Flockmesh);
     assert_eq!((g.c1_alpha, g.c2_alpha, g.c3_alpha), (0.5, 3.0, 0.0));
+}
+
+/// One UAV starting at `q`, with `extra` tables after it.
+fn one_uav_at(q: &str, extra: &str) -> String {
+    format!("{BASE_HEADER}[[agents]]\nid = \"uav1\"\nkind = \"uav\"\nq = {q}\n{extra}")
+}
+
+#[test]
+fn positions_beyond_the_physical_bound_are_refused() {
+    let bound = "every component must be within +-10000 m (limits::MAX_POSITION_M)";
+    assert_refused(
+        &one_uav_at("[1e160, 0.0, 1.0]", ""),
+        &format!("FILE: agents[0].q = [1e160, 0, 1]: {bound}"),
+    );
+    assert_refused(
+        &one_uav_at("[0.0, 0.0, 1.0]", "[goal]\nq = [0.0, 1e160, 0.0]\n"),
+        &format!("FILE: goal.q = [0, 1e160, 0]: {bound}"),
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[goal]\nq = [0.0, 0.0, 1.0]\n[[goal.waypoints]]\nt_s = 0.5\nq = [0.0, 0.0, -10000.5]\n",
+        ),
+        &format!("FILE: goal.waypoints[0].q = [0, 0, -10000.5]: {bound}"),
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[[obstacles]]\nid = \"o\"\nkind = \"sphere\"\ncentre = [2e4, 0.0, 0.0]\nradius = 1.0\n",
+        ),
+        &format!("FILE: obstacles[0].centre = [20000, 0, 0]: {bound}"),
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[[obstacles]]\nid = \"w\"\nkind = \"wall\"\npoint = [0.0, 1e300, 0.0]\nnormal = [1.0, 0.0, 0.0]\n",
+        ),
+        &format!("FILE: obstacles[0].point = [0, 1e300, 0]: {bound}"),
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[limits.uav]\ngeofence = { min = [-1e160, -1.0, 0.0], max = [1.0, 1.0, 2.0] }\n",
+        ),
+        &format!("FILE: limits.uav.geofence.min = [-1e160, -1, 0]: {bound}"),
+    );
+    // At the bound is a place a fleet can be.
+    let (_dir, path) = common::write_temp("x.toml", &one_uav_at("[10000.0, -10000.0, 1.0]", ""));
+    Scenario::load(&path).expect("a start at the bound is accepted");
+}
+
+#[test]
+fn velocities_radii_and_normals_beyond_the_physical_bounds_are_refused() {
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[goal]\nq = [0.0, 0.0, 1.0]\np = [1e160, 0.0, 0.0]\n",
+        ),
+        "FILE: goal.p = [1e160, 0, 0]: every component must be within +-100 m/s \
+         (limits::MAX_SPEED_M_S)",
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[[obstacles]]\nid = \"o\"\nkind = \"sphere\"\ncentre = [0.0, 0.0, 0.0]\nradius = 1e160\n",
+        ),
+        "FILE: obstacles[0].radius = 1e160: must be at most 10000 m (limits::MAX_LENGTH_M)",
+    );
+    assert_refused(
+        &one_uav_at(
+            "[0.0, 0.0, 1.0]",
+            "[[obstacles]]\nid = \"w\"\nkind = \"wall\"\npoint = [0.0, 0.0, 0.0]\nnormal = [1e-300, 0.0, 0.0]\n",
+        ),
+        "FILE: obstacles[0].normal = [1e-300, 0, 0]: must be a direction: its norm (0) must be \
+         finite and at least 1e-6 (limits::MIN_DIRECTION_NORM)",
+    );
+    assert_refused(
+        &one_uav_at("[0.0, 0.0, 1.0]", "[limits.uav]\nmax_speed = 1e160\n"),
+        "FILE: limits.uav.max_speed = 1e160: must be at most 100 m/s (limits::MAX_SPEED_M_S)",
+    );
+}
+
+#[test]
+fn a_run_whose_record_is_out_of_proportion_is_refused() {
+    // 10^7 ticks of one UAV: within MAX_TICKS, but the record would need
+    // gigabytes.
+    let text = format!("[scenario]\nname = \"t\"\nduration_s = 200000.0\n{ONE_UAV}");
+    let (msg, _) = refused(&text);
+    assert_eq!(
+        msg,
+        "FILE: scenario.duration_s = 200000: 10000000 ticks at dt_s = 0.02 with 1 agents: the \
+         run's record would take about 7.0 GB of memory (400 bytes per tick and agent + 300 per \
+         tick) and 8.0 GB of trajectory.csv, past the bound of 2.0 GB (MAX_RECORD_BYTES); \
+         shorten the run or split it"
+    );
+    // 210 robots for 10 minutes are past it too; for 5 minutes they are not.
+    let many: String = (0..210)
+        .map(|i| format!("[[agents]]\nid = \"u{i}\"\nkind = \"uav\"\nq = [{i}.0, 0.0, 1.0]\n"))
+        .collect();
+    let (msg, _) = refused(&format!(
+        "[scenario]\nname = \"t\"\nduration_s = 600.0\n{many}"
+    ));
+    assert!(
+        msg.contains("30000 ticks at dt_s = 0.02 with 210 agents"),
+        "{msg}"
+    );
+    common::load(&format!(
+        "[scenario]\nname = \"t\"\nduration_s = 300.0\n{many}"
+    ))
+    .expect("210 robots for 5 minutes fit");
+    // The same bound holds for a --duration override.
+    let (_dir, path) = common::write_temp("x.toml", &format!("{BASE_HEADER}{ONE_UAV}"));
+    let scenario = Scenario::load(&path).expect("valid");
+    let err = scenario.with_duration(200_000.0).expect_err("refused");
+    assert!(
+        err.to_string()
+            .contains("--duration = 200000: 10000000 ticks"),
+        "{err}"
+    );
 }

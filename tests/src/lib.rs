@@ -356,6 +356,39 @@ pub fn launch(scenario: &Path, mode: &str, run_dir: &Path, extra: &[&str]) -> Re
     Process::spawn(cmd, &logs, "simbridge", Some(run_dir.display().to_string()))
 }
 
+/// The folder a run in progress writes: `<run>.partial-<pid>` beside
+/// `run` (the run folder appears only when the run is complete,
+/// `flockmesh_simbridge::run_folder::Staged`), the newest if there are
+/// several; `None` while there is none.
+pub fn partial_run_dir(run: &Path) -> Option<PathBuf> {
+    let name = format!("{}.partial-", run.file_name()?.to_string_lossy());
+    let parent = run.parent()?;
+    std::fs::read_dir(parent)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&name))
+        .filter_map(|e| Some((e.metadata().ok()?.modified().ok()?, e.path())))
+        .max()
+        .map(|(_, path)| path)
+}
+
+/// Waits, at most `timeout`, until the run in progress for `run` has
+/// written `relative` (`agents/uav3.toml`, `logs/pids`) and returns its
+/// path, in the partial folder or, once the run is complete, in `run`.
+pub fn wait_for_run_file(run: &Path, relative: &str, timeout: Duration) -> Option<PathBuf> {
+    let end = Instant::now() + timeout;
+    while Instant::now() < end {
+        for dir in partial_run_dir(run).into_iter().chain([run.to_path_buf()]) {
+            let path = dir.join(relative);
+            if path.is_file() {
+                return Some(path);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    None
+}
+
 /// A realtime run whose agents are started by the test (`--agents
 /// external`), its simbridge listening on `endpoint`; returns once the
 /// launcher has written `agents/<last_id>.toml`.
@@ -371,8 +404,8 @@ pub fn launch_external(
         run_dir,
         &["--agents", "external", "--listen", endpoint],
     )?;
-    let file = run_dir.join("agents").join(format!("{last_id}.toml"));
-    if !netns::wait_for_file(&file, Duration::from_secs(20)) {
+    let file = format!("agents/{last_id}.toml");
+    if wait_for_run_file(run_dir, &file, Duration::from_secs(20)).is_none() {
         anyhow::bail!("no agent files after 20 s\n{}", sim.logs());
     }
     Ok(sim)

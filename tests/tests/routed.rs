@@ -15,9 +15,10 @@
 use std::process::Command;
 use std::time::Duration;
 
-use flockmesh_tests::netns::{unavailable, wait_for_file, Hosts};
+use flockmesh_tests::netns::{unavailable, Hosts};
 use flockmesh_tests::{
-    bin, lattice_error, mesh_scenario, read_trajectory, workspace_root, write_file, Process, MESH_D,
+    bin, lattice_error, mesh_scenario, read_trajectory, wait_for_run_file, workspace_root,
+    write_file, Process, MESH_D,
 };
 
 #[test]
@@ -72,7 +73,7 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
         .arg(&run);
     let mut sim = Process::spawn(cmd, &logs, "simbridge", None).unwrap();
     assert!(
-        wait_for_file(&run.join("agents/uav3.toml"), Duration::from_secs(20)),
+        wait_for_run_file(&run, "agents/uav3.toml", Duration::from_secs(20)).is_some(),
         "{}",
         sim.logs()
     );

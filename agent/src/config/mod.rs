@@ -40,6 +40,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
+use flockmesh_schemas::limits::{MAX_LENGTH_M, MAX_POSITION_M, MAX_SPEED_M_S};
 use flockmesh_schemas::{AgentId, FleetName, IdError};
 
 use crate::coupling::{self, UgvCoupling};
@@ -154,7 +155,7 @@ pub enum ConfigError {
         /// The value, as written.
         value: String,
         /// What it must satisfy.
-        requirement: &'static str,
+        requirement: String,
     },
     /// The gains do not resolve.
     #[error("gains: {0}")]
@@ -167,12 +168,12 @@ pub enum ConfigError {
 fn invalid(
     field: impl Into<String>,
     value: impl ToString,
-    requirement: &'static str,
+    requirement: impl Into<String>,
 ) -> ConfigError {
     ConfigError::Invalid {
         field: field.into(),
         value: value.to_string(),
-        requirement,
+        requirement: requirement.into(),
     }
 }
 
@@ -227,6 +228,7 @@ impl AgentConfig {
             field: "kind",
             flag: "kind",
         })?;
+        check_bounds(raw)?;
         let fleet_text = raw.fleet.clone().unwrap_or_else(|| "default".into());
         let fleet = FleetName::new(&fleet_text).map_err(|source| ConfigError::Id {
             field: "fleet",
@@ -308,15 +310,20 @@ impl AgentConfig {
         let gains = raw.gains.resolve()?;
         let pose_cell_m = match raw.pose_cell_m {
             None => None,
-            Some(c) if !(c.is_finite() && c <= 1e6) => {
-                return Err(invalid("pose_cell_m", c, "must be finite and <= 1e6 m"));
+            Some(c) if !(c.is_finite() && c <= MAX_LENGTH_M) => {
+                return Err(invalid(
+                    "pose_cell_m",
+                    c,
+                    format!("must be finite and <= {MAX_LENGTH_M} m (limits::MAX_LENGTH_M)"),
+                ));
             }
             Some(c) if c < gains.r => {
                 return Err(ConfigError::Invalid {
                     field: "pose_cell_m".into(),
                     value: format!("{c} (r = {})", gains.r),
                     requirement: "must be at least the interaction range r, or a neighbour \
-                                  could be outside the 3 x 3 cells subscribed",
+                                  could be outside the 3 x 3 cells subscribed"
+                        .into(),
                 });
             }
             Some(c) if timing == Timing::Lockstep => {
@@ -426,7 +433,7 @@ impl AgentConfig {
                 clustering.validate().map_err(|e| ConfigError::Invalid {
                     field: "coordinator.clustering".into(),
                     value: e.to_string(),
-                    requirement: "a valid clustering configuration",
+                    requirement: "a valid clustering configuration".into(),
                 })?;
                 Some(CoordinatorConfig {
                     candidate: raw_c.candidate.unwrap_or(true),
@@ -481,4 +488,73 @@ impl AgentConfig {
         )
         .with_safety(self.safety.clone()))
     }
+}
+
+/// The physical bounds of `flockmesh_schemas::limits` on what the file
+/// holds (geofence corners and formation points as positions, the speed
+/// limit, the UGV's lengths): a finite value far past them (1e160 m) is
+/// refused like a NaN, naming the field.
+fn check_bounds(raw: &RawAgentConfig) -> Result<(), ConfigError> {
+    use flockmesh_coordinator::mission::number_text as text;
+    let vector = |field: String, v: &[f64; 3], bound: f64, what: &str| {
+        if v.iter().all(|c| c.is_finite() && c.abs() <= bound) {
+            Ok(())
+        } else {
+            Err(invalid(
+                field,
+                format!("[{}, {}, {}]", text(v[0]), text(v[1]), text(v[2])),
+                format!("every component must be finite and within +-{bound} {what}"),
+            ))
+        }
+    };
+    let position = "m (limits::MAX_POSITION_M)";
+    if let Some(g) = &raw.limits.geofence {
+        vector(
+            "limits.geofence.min".into(),
+            &g.min,
+            MAX_POSITION_M,
+            position,
+        )?;
+        vector(
+            "limits.geofence.max".into(),
+            &g.max,
+            MAX_POSITION_M,
+            position,
+        )?;
+    }
+    if let Some(points) = &raw.formation.points {
+        for (id, point) in points {
+            vector(
+                format!("formation.points.{id}"),
+                point,
+                MAX_POSITION_M,
+                position,
+            )?;
+        }
+    }
+    let at_most = |field: &str, v: f64, bound: f64, what: &str| {
+        if v <= bound {
+            Ok(())
+        } else {
+            Err(invalid(
+                field,
+                text(v),
+                format!("must be at most {bound} {what}"),
+            ))
+        }
+    };
+    if let Some(v) = raw.limits.max_speed {
+        at_most(
+            "limits.max_speed",
+            v,
+            MAX_SPEED_M_S,
+            "m/s (limits::MAX_SPEED_M_S)",
+        )?;
+    }
+    if let Some(u) = &raw.ugv {
+        let length = "m (limits::MAX_LENGTH_M)";
+        at_most("ugv.d_ugv", u.d_ugv, MAX_LENGTH_M, length)?;
+        at_most("ugv.peer_radius", u.peer_radius, MAX_LENGTH_M, length)?;
+    }
+    Ok(())
 }

@@ -415,7 +415,10 @@ fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<Lockst
     let scenario = lattice_scenario(n, seconds, 0.5)?;
     let dir = options.work_dir.join(format!("lockstep-{n}"));
     let mut mesh = MeshOptions::new(
-        RunOptions::new(&dir),
+        RunOptions {
+            replace: true,
+            ..RunOptions::new(&dir)
+        },
         MeshMode::Lockstep,
         Agents::Spawn {
             binary: options.agent_bin.clone(),
@@ -456,14 +459,19 @@ fn agent_cost(options: &BenchOptions, seconds: f64) -> Result<AgentCost> {
     let scenario = lattice_scenario(11, seconds, 0.5)?;
     let dir = options.work_dir.join("agent-cost");
     let mesh = MeshOptions::new(
-        RunOptions::new(&dir),
+        RunOptions {
+            replace: true,
+            ..RunOptions::new(&dir)
+        },
         MeshMode::Realtime,
         Agents::Spawn {
             binary: options.agent_bin.clone(),
         },
     );
-    let pids = dir.join("logs").join("pids");
-    let _ = std::fs::remove_file(&pids);
+    // The agents' pids, in the folder while the run writes it.
+    let pids = crate::run_folder::partial_dir(&dir)
+        .join("logs")
+        .join("pids");
     let sampler = std::thread::spawn(move || -> Option<(f64, f64, f64)> {
         let deadline = Instant::now() + Duration::from_secs(60);
         let pid = loop {

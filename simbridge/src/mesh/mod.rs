@@ -18,7 +18,9 @@
 //! - [`MeshMode::Realtime`]: the plants advance on the wall clock every
 //!   `dt`; agents run their own timers; the latest command is applied.
 //!
-//! The launcher ([`run_mesh`]) opens a router session on a free loopback
+//! The launcher ([`run_mesh`]) stages the run folder (`run_folder::Staged`:
+//! everything below is written under its partial name and put in place only
+//! when the run is complete), opens a router session on a free loopback
 //! port, writes `<run>/agents/<id>.toml`, spawns one agent per robot
 //! (`<run>/logs/<id>.log`, pids in `<run>/logs/pids`), waits for every
 //! `alive/<id>` token, runs, and stops every child (see [`children`]);
@@ -66,6 +68,7 @@ use zenoh::Session;
 
 use self::agent_file::{AgentTimeouts, Timing};
 use self::children::{AgentCommand, Children};
+use crate::run_folder::Staged;
 use crate::runner::{
     AgentOutput, EventKind, Recorder, RunOptions, RunSummary, Simulation, TickPlan,
 };
@@ -120,8 +123,8 @@ pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary
 
 async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary> {
     let started = Instant::now();
-    let out = &options.run.out_dir;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let stage = Staged::begin(&options.run.out_dir, options.run.replace)?;
+    let out = stage.dir().to_path_buf();
     let logs = out.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let pid_log = logs.join("pids");
@@ -347,7 +350,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
 
     let mut bridge = Bridge::new(&session, &keys, scenario)?;
     let mut sim = Simulation::new(scenario)?;
-    let mut recorder = Recorder::create(scenario, &options.run, &sim, started)?;
+    let mut recorder = Recorder::create(scenario, &options.run, &sim, started, stage)?;
     let mut roster = Roster::new(expected);
     let mut faults = Faults::new(scenario);
     let dt = Duration::from_secs_f64(scenario.dt_s());
@@ -462,7 +465,9 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
         .with_context(|| format!("cannot write {}", timing_path.display()))?;
     eprintln!("simbridge: {}", describe_timing(&timing));
     let mut summary = recorder.finish(scenario, sim)?;
-    summary.files.push(timing_path);
+    summary
+        .files
+        .push(summary.run_dir.join(timing::TIMING_JSON));
     Ok(summary)
 }
 

@@ -88,8 +88,13 @@ pub(super) struct RunData {
 }
 
 impl RunData {
-    pub(super) fn load(dir: &Path) -> Result<Self> {
-        let folder = RunFolder::open(dir)?;
+    /// `staged`: the runner's own folder before it commits (no marker check).
+    pub(super) fn load(dir: &Path, staged: bool) -> Result<Self> {
+        let folder = if staged {
+            RunFolder::read_staged(dir)?
+        } else {
+            RunFolder::open(dir)?
+        };
         let r = &folder.resolved;
         let (t, agents) = agent_tracks(&dir.join(files::TRAJECTORY), &folder.trajectory)?;
         let mut desired = BTreeMap::new();

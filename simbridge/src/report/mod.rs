@@ -94,8 +94,18 @@ const SAFETY: RGBColor = RGBColor(200, 60, 60);
 ///
 /// Errors name the file that is missing or malformed.
 pub fn render(run_dir: &Path) -> Result<Vec<PathBuf>> {
+    render_with(run_dir, false)
+}
+
+/// [`render`] into a run's staged folder, whose data is complete but which
+/// still holds the marker until the plots are drawn (`run_folder::Staged`).
+pub(crate) fn render_staged(run_dir: &Path) -> Result<Vec<PathBuf>> {
+    render_with(run_dir, true)
+}
+
+fn render_with(run_dir: &Path, staged: bool) -> Result<Vec<PathBuf>> {
     ensure_fonts()?;
-    let run = RunData::load(run_dir)?;
+    let run = RunData::load(run_dir, staged)?;
     let mut written = Vec::new();
 
     let path = run_dir.join(PATHS_PNG);

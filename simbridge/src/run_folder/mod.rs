@@ -19,14 +19,22 @@
 //! depends on the clock, the host or the path the scenario was loaded from.
 //! CSV fields never need quoting: ids are `[A-Za-z0-9_-]`, lists are joined
 //! with `;`, an absent value is an empty field.
+//!
+//! A runner writes the folder through [`Staged`] (`stage.rs`): under a
+//! partial name with an [`INCOMPLETE`] marker, renamed into place only when
+//! complete, so a killed run is recognisable and a `--force` rerun leaves
+//! nothing of the previous one; [`RunFolder::open`] refuses a folder that
+//! still holds the marker.
 
 mod read;
+mod stage;
 mod write;
 
 pub use read::{
     read_clusters, read_events, read_json, read_obstacles, read_resolved, read_series,
     read_trajectory, ClusterRow, ObstacleRow, ReadError, RunFolder, SeriesRow, TrajectoryRow,
 };
+pub use stage::{partial_dir, StageError, Staged, INCOMPLETE};
 pub use write::{
     write_cluster_rows, write_events, write_obstacle_rows, write_run, write_series,
     write_trajectory_rows, OutputError, RunWriter,
@@ -64,8 +72,4 @@ pub mod files {
     pub const EVENTS: &str = "events.jsonl";
     /// Metrics and checks.
     pub const METRICS: &str = "metrics.json";
-    /// Every file a run may write (the CLI's `--force` removes these).
-    pub const ALL: [&str; 7] = [
-        TRAJECTORY, CLUSTERS, OBSTACLES, SERIES, RESOLVED, EVENTS, METRICS,
-    ];
 }

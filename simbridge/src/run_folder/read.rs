@@ -25,6 +25,20 @@ use crate::scenario::{ResolvedScenario, Vec3};
 /// A file of the run folder could not be read.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
+    /// The folder holds the [`INCOMPLETE`](super::INCOMPLETE) marker: its
+    /// run is still writing it, or was killed or failed before it finished.
+    #[error(
+        "{}: an incomplete run folder (it holds {}: the run was killed, failed or is still \
+         running; run it again): {}",
+        dir.display(), super::INCOMPLETE, marker
+    )]
+    Incomplete {
+        /// The folder.
+        dir: PathBuf,
+        /// What the marker says (pid, start time, target, when it stopped),
+        /// its lines joined by `; `.
+        marker: String,
+    },
     /// The file could not be opened or read.
     #[error("{}: {error}", path.display())]
     Io {
@@ -167,8 +181,27 @@ pub struct RunFolder {
 impl RunFolder {
     /// Reads every file of the folder at `dir`. `clusters.csv` and
     /// `obstacles.csv` are optional (a run writes them only when they apply);
-    /// the others must be there.
+    /// the others must be there. A folder holding the
+    /// [`INCOMPLETE`](super::INCOMPLETE) marker is refused.
     pub fn open(dir: &Path) -> Result<RunFolder, ReadError> {
+        let marker = dir.join(super::INCOMPLETE);
+        if marker.exists() {
+            return Err(ReadError::Incomplete {
+                dir: dir.to_path_buf(),
+                marker: std::fs::read_to_string(&marker)
+                    .map_err(io(&marker))?
+                    .lines()
+                    .filter(|l| !l.trim().is_empty() && !l.starts_with('#'))
+                    .collect::<Vec<_>>()
+                    .join("; "),
+            });
+        }
+        Self::read_staged(dir)
+    }
+
+    /// [`RunFolder::open`] without the marker check: for the runner itself,
+    /// which draws the plots of its complete data before it commits.
+    pub(crate) fn read_staged(dir: &Path) -> Result<RunFolder, ReadError> {
         let optional = |name: &str| {
             let path = dir.join(name);
             path.exists().then_some(path)

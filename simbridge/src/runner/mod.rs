@@ -5,7 +5,10 @@
 //! - [`simulate`]: runs a scenario to the end and returns every record in
 //!   memory ([`Run`]); no files, no clock. Tests and sweeps use it.
 //! - [`run_pure`]: the same, streaming the records into a run folder
-//!   (`run_folder`), then computing `metrics` and writing them. This is the
+//!   (`run_folder`), then computing `metrics` and writing them, drawing the
+//!   plots when asked, and only then putting the folder in place
+//!   (`run_folder::Staged`: a killed run leaves a folder marked
+//!   incomplete, never a half-written `out_dir`). This is the
 //!   shell: it touches the file system, and reads the wall clock only to
 //!   report the real-time factor and to decide whether to show a progress
 //!   bar; neither reaches a file, so run folders stay byte-reproducible.
@@ -25,7 +28,7 @@ pub use crate::record::{
 pub use sim::{cluster_config, AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
-use crate::run_folder::{OutputError, RunWriter};
+use crate::run_folder::{OutputError, RunWriter, StageError, Staged};
 use crate::scenario::{AgentKind, Scenario, ScenarioError};
 
 /// Runs longer than this (wall time) get a progress bar, when asked for
@@ -61,6 +64,10 @@ pub enum RunError {
     /// Writing the run folder failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// The run folder could not be staged or put in place (a non-empty
+    /// folder without `replace`, ...).
+    #[error(transparent)]
+    Stage(#[from] StageError),
     /// The mesh (Zenoh session, agent processes) failed.
     #[error("mesh run: {reason}")]
     Mesh {
@@ -69,11 +76,18 @@ pub enum RunError {
     },
 }
 
-/// Options of [`run_pure`].
+/// Options of [`run_pure`] (and of a mesh run).
 #[derive(Clone, Debug)]
 pub struct RunOptions {
-    /// The run folder (created if missing; existing files are overwritten).
+    /// The run folder. It appears only when the run is complete; an empty
+    /// or absent folder is fine, a non-empty one is refused unless
+    /// `replace`.
     pub out_dir: PathBuf,
+    /// Replace a non-empty `out_dir` as a whole (`--force`): nothing of the
+    /// previous run remains.
+    pub replace: bool,
+    /// Draw the plots (`report`) into the folder before it is put in place.
+    pub plots: bool,
     /// Show a progress bar on stderr when the run takes more than a couple
     /// of seconds and stderr is a terminal.
     pub progress: bool,
@@ -82,10 +96,13 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
-    /// Options writing to `out_dir`, no progress bar, the scenario's horizon.
+    /// Options writing to `out_dir` (refused if it is not empty), no plots,
+    /// no progress bar, the scenario's horizon.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
         RunOptions {
             out_dir: out_dir.into(),
+            replace: false,
+            plots: false,
             progress: false,
             duration_s: None,
         }
@@ -95,10 +112,15 @@ impl RunOptions {
 /// What [`run_pure`] did.
 #[derive(Clone, Debug)]
 pub struct RunSummary {
-    /// The run folder.
+    /// The run folder (in place: the run is complete).
     pub run_dir: PathBuf,
-    /// Every file written.
+    /// Every data file written, under `run_dir`.
     pub files: Vec<PathBuf>,
+    /// The plots drawn, under `run_dir`.
+    pub plots: Vec<PathBuf>,
+    /// Why the plots could not be drawn, when they were asked for; the run
+    /// folder is complete without them.
+    pub plot_error: Option<String>,
     /// `scenario.name`.
     pub name: String,
     /// Seed used.
@@ -145,8 +167,9 @@ pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary,
         None => scenario.clone(),
     };
     let started = Instant::now();
+    let stage = Staged::begin(&options.out_dir, options.replace)?;
     let mut sim = Simulation::new(&scenario)?;
-    let mut recorder = Recorder::create(&scenario, options, &sim, started)?;
+    let mut recorder = Recorder::create(&scenario, options, &sim, started, stage)?;
     while !sim.is_finished() {
         let rec = sim.step()?;
         recorder.record(&scenario, rec, sim.tick())?;
@@ -155,12 +178,13 @@ pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary,
 }
 
 /// The shell shared by every runner that writes a run folder (pure and
-/// mesh): streams tick records into the folder, then writes the events
-/// and the metrics, so a mesh run's folder is written by the same code as
-/// a pure one's.
+/// mesh): streams tick records into the staged folder, then writes the
+/// events and the metrics, draws the plots and puts the folder in place,
+/// so a mesh run's folder is written by the same code as a pure one's.
 #[derive(Debug)]
 pub struct Recorder {
-    out_dir: PathBuf,
+    stage: Staged,
+    plots: bool,
     started: Instant,
     agents: Vec<AgentInfo>,
     writer: RunWriter,
@@ -169,18 +193,21 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates the run folder's files for `sim`'s fleet. `started` is the
-    /// wall-clock start reported in the summary (never written to a file).
+    /// Creates the run folder's files for `sim`'s fleet in `stage`'s
+    /// folder. `started` is the wall-clock start reported in the summary
+    /// (never written to a file).
     pub fn create(
         scenario: &Scenario,
         options: &RunOptions,
         sim: &Simulation,
         started: Instant,
+        stage: Staged,
     ) -> Result<Self, RunError> {
         let agents = sim.agent_infos();
-        let writer = RunWriter::create(&options.out_dir, scenario, &agents)?;
+        let writer = RunWriter::create(stage.dir(), scenario, &agents)?;
         Ok(Recorder {
-            out_dir: options.out_dir.clone(),
+            stage,
+            plots: options.plots,
             started,
             agents,
             writer,
@@ -207,7 +234,8 @@ impl Recorder {
         Ok(())
     }
 
-    /// Closes the run: events, metrics, the remaining files; the summary.
+    /// Closes the run: events, metrics, the remaining files, the plots;
+    /// then puts the folder in place and returns the summary.
     pub fn finish(mut self, scenario: &Scenario, sim: Simulation) -> Result<RunSummary, RunError> {
         self.progress.finish();
         let run = Run {
@@ -218,12 +246,32 @@ impl Recorder {
         };
         let metrics = metrics::compute(scenario, &run);
         let files = self.writer.finish(scenario, &run.events, &metrics)?;
+        let (plots, plot_error) = match self.plots {
+            false => (Vec::new(), None),
+            true => match crate::report::render_staged(self.stage.dir()) {
+                Ok(plots) => (plots, None),
+                Err(e) => (Vec::new(), Some(format!("{e:#}"))),
+            },
+        };
+        let staged_dir = self.stage.dir().to_path_buf();
+        let run_dir = self.stage.commit()?;
+        let moved = |paths: Vec<PathBuf>| -> Vec<PathBuf> {
+            paths
+                .into_iter()
+                .map(|p| match p.strip_prefix(&staged_dir) {
+                    Ok(rel) => run_dir.join(rel),
+                    Err(_) => p,
+                })
+                .collect()
+        };
         let wall_time_s = self.started.elapsed().as_secs_f64();
         let simulated_s = metrics.simulated_s;
         let count = |kind| run.agents.iter().filter(|a| a.kind == kind).count();
         Ok(RunSummary {
-            run_dir: self.out_dir,
-            files,
+            files: moved(files),
+            plots: moved(plots),
+            plot_error,
+            run_dir,
             name: scenario.name().to_string(),
             seed: scenario.seed(),
             agents: run.agents.len(),

@@ -41,6 +41,35 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 /// typo such as `dt_s = 0.00002` from starting a run that never ends.
 pub const MAX_TICKS: u64 = 10_000_000;
 
+/// Largest memory (bytes) a run's record may be estimated to need: 2 GB.
+///
+/// A run keeps its record in memory until the end (the metrics are computed
+/// from the whole run, `record.rs`) and streams `trajectory.csv` to disk,
+/// both in proportion to ticks x agents. Streaming the record would bound
+/// the memory but not the disk, and the metrics need the whole run, so a
+/// scenario past this bound is refused at validation, before anything
+/// starts, naming `duration_s` (or `--duration`). At 50 Hz the bound is
+/// about 16 h for one UAV, 2 h for 10 robots and 8 min for 210; the largest
+/// shipped scenario (`scale-200uav-10ugv`, 3000 ticks x 210) needs 0.25 GB.
+pub const MAX_RECORD_BYTES: u64 = 2_000_000_000;
+
+/// Memory the record takes per tick and agent (bytes): the peak resident
+/// size of `flockmesh-simbridge run --mode pure` grows by 392 bytes per
+/// tick with 10 UAVs per agent, 360 with 50 (docs/run-folder.md).
+pub const RECORD_BYTES_PER_TICK_AGENT: u64 = 400;
+
+/// Memory the record takes per tick besides its agents (bytes): one UAV's
+/// run grows by 693 bytes per tick.
+pub const RECORD_BYTES_PER_TICK: u64 = 300;
+
+/// Size of a `trajectory.csv` row (bytes): 505 to 792 on shipped scenarios.
+pub const TRAJECTORY_BYTES_PER_TICK_AGENT: u64 = 800;
+
+/// The estimated memory of one tick of a fleet of `agents`'s record.
+pub fn record_bytes_per_tick(agents: usize) -> u64 {
+    agents as u64 * RECORD_BYTES_PER_TICK_AGENT + RECORD_BYTES_PER_TICK
+}
+
 /// Largest fleet a scenario may hold.
 pub const MAX_AGENTS: usize = 100_000;
 
@@ -224,7 +253,13 @@ impl Scenario {
     /// The same scenario with another horizon (command-line `--duration`),
     /// checked like `scenario.duration_s`.
     pub fn with_duration(mut self, duration_s: f64) -> Result<Scenario, ScenarioError> {
-        self.ticks = validate::ticks_for(&self.origin, duration_s, self.dt_s, "--duration")?;
+        self.ticks = validate::ticks_for(
+            &self.origin,
+            duration_s,
+            self.dt_s,
+            "--duration",
+            self.agents.len(),
+        )?;
         self.duration_s = duration_s;
         Ok(self)
     }

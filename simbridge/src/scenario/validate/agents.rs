@@ -40,8 +40,8 @@ pub(super) fn agents(ctx: &Ctx, raw: &[RawAgent]) -> Result<Vec<AgentSpec>, Scen
                 ),
             ));
         }
-        let q = ctx.vec3(&field("q"), &a.q)?;
-        let p = ctx.vec3(&field("p"), &a.p.unwrap_or([0.0; 3]))?;
+        let q = ctx.position(&field("q"), &a.q)?;
+        let p = ctx.velocity(&field("p"), &a.p.unwrap_or([0.0; 3]))?;
         let yaw_deg = ctx.finite(&field("yaw_deg"), a.yaw_deg.unwrap_or(0.0))?;
         out.push(AgentSpec {
             id: a.id.clone(),
@@ -163,7 +163,7 @@ fn explicit_points(
         if !uavs.contains(id.as_str()) {
             return Err(ctx.invalid(field, vec_text(point), "not a UAV of the fleet"));
         }
-        template.insert(id.clone(), ctx.vec3(&field, point)?);
+        template.insert(id.clone(), ctx.position(&field, point)?);
     }
     if let Some(missing) = uav_ids.iter().find(|id| !points.contains_key(*id)) {
         return Err(ctx.structure(

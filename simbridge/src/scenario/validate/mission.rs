@@ -4,8 +4,8 @@ use super::*;
 
 pub(super) fn goal(ctx: &Ctx, raw: &RawGoal, dt_s: f64) -> Result<GoalSpec, ScenarioError> {
     let initial = GoalPoint {
-        q: ctx.vec3("goal.q", &raw.q)?,
-        p: ctx.vec3("goal.p", &raw.p.unwrap_or([0.0; 3]))?,
+        q: ctx.position("goal.q", &raw.q)?,
+        p: ctx.velocity("goal.p", &raw.p.unwrap_or([0.0; 3]))?,
     };
     let mut waypoints = Vec::with_capacity(raw.waypoints.len());
     let mut last_t: Option<f64> = None;
@@ -26,8 +26,8 @@ pub(super) fn goal(ctx: &Ctx, raw: &RawGoal, dt_s: f64) -> Result<GoalSpec, Scen
             t_s,
             tick: tick_at_or_after(t_s, dt_s),
             goal: GoalPoint {
-                q: ctx.vec3(&field("q"), &w.q)?,
-                p: ctx.vec3(&field("p"), &w.p.unwrap_or([0.0; 3]))?,
+                q: ctx.position(&field("q"), &w.q)?,
+                p: ctx.velocity(&field("p"), &w.p.unwrap_or([0.0; 3]))?,
             },
         });
     }
@@ -93,8 +93,8 @@ pub(super) fn obstacles(
                 let radius = o
                     .radius
                     .ok_or_else(|| ctx.structure(field("radius"), "required for a sphere"))?;
-                let centre = ctx.vec3(&field("centre"), &centre)?;
-                let radius = ctx.positive(&field("radius"), radius)?;
+                let centre = ctx.position(&field("centre"), &centre)?;
+                let radius = ctx.length(&field("radius"), radius)?;
                 let track = if o.waypoints.is_empty() {
                     if o.interpolate.is_some() {
                         return Err(ctx.structure(
@@ -117,7 +117,7 @@ pub(super) fn obstacles(
                             ));
                         }
                         let tick = tick_at_or_after(t_s, dt_s);
-                        knots.push((t_s, tick, ctx.vec3(&wfield("centre"), &w.centre)?));
+                        knots.push((t_s, tick, ctx.position(&wfield("centre"), &w.centre)?));
                     }
                     Some(ObstacleTrack {
                         knots,
@@ -149,22 +149,11 @@ pub(super) fn obstacles(
                 let normal = o
                     .normal
                     .ok_or_else(|| ctx.structure(field("normal"), "required for a wall"))?;
-                let point = ctx.vec3(&field("point"), &point)?;
-                let n = ctx.vec3(&field("normal"), &normal)?;
-                let norm = n.norm();
-                if norm < 1e-9 {
-                    return Err(ctx.invalid(
-                        field("normal"),
-                        vec_text(&normal),
-                        "must be a nonzero vector",
-                    ));
-                }
+                let point = ctx.position(&field("point"), &point)?;
+                let normal = ctx.direction(&field("normal"), &normal)?;
                 ObstacleSpec {
                     id: o.id.clone(),
-                    geometry: ObstacleGeometry::Wall {
-                        point,
-                        normal: n / norm,
-                    },
+                    geometry: ObstacleGeometry::Wall { point, normal },
                     track: None,
                 }
             }

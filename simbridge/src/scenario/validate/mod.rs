@@ -8,18 +8,21 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use flockmesh_agent::law::{Formation, GainsConfig};
 use flockmesh_coordinator::clustering::StableParams;
+use flockmesh_schemas::limits::{MAX_LENGTH_M, MAX_POSITION_M, MAX_SPEED_M_S, MIN_DIRECTION_NORM};
 
 use super::raw::{
     RawAgent, RawClusterRule, RawExpect, RawFault, RawFaultKey, RawFaultKind, RawFormation,
     RawFormationKind, RawGoal, RawLimits, RawModels, RawObstacle, RawObstacleKind, RawOrientation,
     RawScenario, RawShapeName, RawUavModel, RawUgv, RawUgvModel,
 };
+use super::record_bytes_per_tick;
 use super::{
     is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FaultAction,
     FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, Meta, ModelsSpec,
     NoiseSpec, ObstacleGeometry, ObstacleSpec, ObstacleTrack, OrientationSpec, Scenario,
     ScenarioError, ShapeName, UavModelKind, UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S,
-    DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_TICKS, MAX_UGV_ID_LEN,
+    DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_RECORD_BYTES, MAX_TICKS, MAX_UGV_ID_LEN,
+    RECORD_BYTES_PER_TICK, RECORD_BYTES_PER_TICK_AGENT, TRAJECTORY_BYTES_PER_TICK_AGENT,
 };
 use crate::model::{Discretisation, UavParams};
 
@@ -57,12 +60,14 @@ struct Ctx<'a> {
     file: &'a str,
 }
 
+/// A number as a user would write it: plain, but in exponent form when
+/// it is huge or tiny (1e160, not 161 digits).
 fn num(v: f64) -> String {
-    format!("{v}")
+    flockmesh_coordinator::mission::number_text(v)
 }
 
 fn vec_text(v: &[f64; 3]) -> String {
-    format!("[{}, {}, {}]", v[0], v[1], v[2])
+    format!("[{}, {}, {}]", num(v[0]), num(v[1]), num(v[2]))
 }
 
 fn quoted(s: &str) -> String {
@@ -124,6 +129,72 @@ impl Ctx<'_> {
         }
     }
 
+    /// A 3-vector whose every component is finite and within `bound`.
+    fn bounded(
+        &self,
+        field: &str,
+        v: &[f64; 3],
+        bound: f64,
+        what: &str,
+    ) -> Result<Vec3, ScenarioError> {
+        let v3 = self.vec3(field, v)?;
+        if v3.iter().all(|c| c.abs() <= bound) {
+            Ok(v3)
+        } else {
+            Err(self.invalid(
+                field,
+                vec_text(v),
+                format!("every component must be within +-{bound} {what}"),
+            ))
+        }
+    }
+
+    /// A position (m): within [`MAX_POSITION_M`] of the origin per axis.
+    fn position(&self, field: &str, v: &[f64; 3]) -> Result<Vec3, ScenarioError> {
+        self.bounded(field, v, MAX_POSITION_M, "m (limits::MAX_POSITION_M)")
+    }
+
+    /// A velocity (m/s): within [`MAX_SPEED_M_S`] per axis.
+    fn velocity(&self, field: &str, v: &[f64; 3]) -> Result<Vec3, ScenarioError> {
+        self.bounded(field, v, MAX_SPEED_M_S, "m/s (limits::MAX_SPEED_M_S)")
+    }
+
+    /// A length (m): > 0 and at most [`MAX_LENGTH_M`].
+    fn length(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
+        self.positive(field, v)?;
+        self.at_most(field, v, MAX_LENGTH_M, "m (limits::MAX_LENGTH_M)")
+    }
+
+    /// `v`, refused above `bound`.
+    fn at_most(&self, field: &str, v: f64, bound: f64, unit: &str) -> Result<f64, ScenarioError> {
+        if v <= bound {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, num(v), format!("must be at most {bound} {unit}")))
+        }
+    }
+
+    /// A direction, normalised: its norm at least [`MIN_DIRECTION_NORM`]
+    /// (and finite), so it is a direction and not noise.
+    fn direction(&self, field: &str, v: &[f64; 3]) -> Result<Vec3, ScenarioError> {
+        let n = self.vec3(field, v)?;
+        let norm = n.norm();
+        if norm.is_finite() && norm >= MIN_DIRECTION_NORM {
+            Ok(n / norm)
+        } else {
+            Err(self.invalid(
+                field,
+                vec_text(v),
+                format!(
+                    "must be a direction: its norm ({}) must be finite and at least {} \
+                     (limits::MIN_DIRECTION_NORM)",
+                    num(norm),
+                    num(MIN_DIRECTION_NORM)
+                ),
+            ))
+        }
+    }
+
     fn id(&self, field: &str, id: &str) -> Result<(), ScenarioError> {
         if is_valid_id(id) {
             Ok(())
@@ -133,12 +204,15 @@ impl Ctx<'_> {
     }
 }
 
-/// `round(duration_s / dt_s)`, checked to be between 1 and [`MAX_TICKS`].
+/// `round(duration_s / dt_s)`, checked to be between 1 and [`MAX_TICKS`],
+/// and such that the record of a run of the fleet's `agents` stays within
+/// [`MAX_RECORD_BYTES`].
 pub(super) fn ticks_for(
     file: &str,
     duration_s: f64,
     dt_s: f64,
     field: &str,
+    agents: usize,
 ) -> Result<u64, ScenarioError> {
     let ctx = Ctx { file };
     ctx.positive(field, duration_s)?;
@@ -155,6 +229,23 @@ pub(super) fn ticks_for(
             field,
             num(duration_s),
             format!("{ticks} ticks at dt_s = {dt_s}: at most {MAX_TICKS} ticks allowed"),
+        ));
+    }
+    let memory = ticks * record_bytes_per_tick(agents) as f64;
+    if memory > MAX_RECORD_BYTES as f64 {
+        let gb = |bytes: f64| bytes / 1e9;
+        return Err(ctx.invalid(
+            field,
+            num(duration_s),
+            format!(
+                "{ticks} ticks at dt_s = {dt_s} with {agents} agents: the run's record would \
+                 take about {:.1} GB of memory ({RECORD_BYTES_PER_TICK_AGENT} bytes per tick and \
+                 agent + {RECORD_BYTES_PER_TICK} per tick) and {:.1} GB of trajectory.csv, \
+                 past the bound of {:.1} GB (MAX_RECORD_BYTES); shorten the run or split it",
+                gb(memory),
+                gb(ticks * (agents as u64 * TRAJECTORY_BYTES_PER_TICK_AGENT) as f64),
+                gb(MAX_RECORD_BYTES as f64)
+            ),
         ));
     }
     Ok(ticks as u64)
@@ -185,7 +276,13 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         ));
     }
     let dt_s = ctx.positive("scenario.dt_s", header.dt_s.unwrap_or(DEFAULT_DT_S))?;
-    let ticks = ticks_for(file, header.duration_s, dt_s, "scenario.duration_s")?;
+    let ticks = ticks_for(
+        file,
+        header.duration_s,
+        dt_s,
+        "scenario.duration_s",
+        raw.agents.len(),
+    )?;
     let neighbour_delay_ticks = match header.neighbour_delay_ticks {
         None => DEFAULT_NEIGHBOUR_DELAY_TICKS,
         Some(n @ 0..=500) => n as usize,

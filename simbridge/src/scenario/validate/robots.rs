@@ -3,11 +3,17 @@
 use super::*;
 
 pub(super) fn ugv(ctx: &Ctx, raw: &RawUgv, dt_s: f64) -> Result<UgvSpec, ScenarioError> {
-    let d_ugv = ctx.positive("ugv.d_ugv", raw.d_ugv)?;
+    let d_ugv = ctx.length("ugv.d_ugv", raw.d_ugv)?;
     let angle_deg = ctx.finite("ugv.angle_deg", raw.angle_deg.unwrap_or(DEFAULT_ANGLE_DEG))?;
     let peer_radius = ctx.non_negative(
         "ugv.peer_radius",
         raw.peer_radius.unwrap_or(DEFAULT_PEER_RADIUS_M),
+    )?;
+    ctx.at_most(
+        "ugv.peer_radius",
+        peer_radius,
+        MAX_LENGTH_M,
+        "m (limits::MAX_LENGTH_M)",
     )?;
     let period_s = ctx.positive("ugv.cluster_period_s", raw.cluster_period_s.unwrap_or(dt_s))?;
     let period_ticks = (period_s / dt_s).round();
@@ -74,14 +80,16 @@ pub(super) fn ugv(ctx: &Ctx, raw: &RawUgv, dt_s: f64) -> Result<UgvSpec, Scenari
 
 pub(super) fn limits(ctx: &Ctx, prefix: &str, raw: &RawLimits) -> Result<RawLimits, ScenarioError> {
     if let Some(v) = raw.max_speed {
-        ctx.positive(&format!("{prefix}.max_speed"), v)?;
+        let field = format!("{prefix}.max_speed");
+        ctx.positive(&field, v)?;
+        ctx.at_most(&field, v, MAX_SPEED_M_S, "m/s (limits::MAX_SPEED_M_S)")?;
     }
     if let Some(v) = raw.max_accel {
         ctx.positive(&format!("{prefix}.max_accel"), v)?;
     }
     if let Some(g) = &raw.geofence {
-        let min = ctx.vec3(&format!("{prefix}.geofence.min"), &g.min)?;
-        let max = ctx.vec3(&format!("{prefix}.geofence.max"), &g.max)?;
+        let min = ctx.position(&format!("{prefix}.geofence.min"), &g.min)?;
+        let max = ctx.position(&format!("{prefix}.geofence.max"), &g.max)?;
         if let Some(axis) = (0..3).find(|&k| min[k] >= max[k]) {
             return Err(ctx.invalid(
                 format!("{prefix}.geofence.max"),
