@@ -146,25 +146,31 @@ fn process_alive(pid: i32) -> bool {
     }
 }
 
-#[test]
-fn sigint_leaves_no_agent_behind() {
-    let agent = agent_bin();
-    let dir = tempfile::tempdir().expect("tempdir");
-    let out = dir.path().join("run");
-    let mut child = Command::new(simbridge())
+/// A lockstep run of the demo into `out` for `duration` seconds, in the
+/// background, and the folder it writes until it is complete
+/// (`<out>.partial-<pid>`).
+fn spawn_lockstep(out: &Path, duration: &str) -> (std::process::Child, PathBuf) {
+    let child = Command::new(simbridge())
         .arg("run")
         .arg(scenario())
-        .args(["--mode", "lockstep", "--no-plots", "--duration", "60"])
+        .args(["--mode", "lockstep", "--no-plots", "--duration", duration])
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .arg("--agent-bin")
-        .arg(&agent)
+        .arg(agent_bin())
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .expect("spawn the simbridge");
-    // The run writes its folder under a partial name until it is complete.
-    let partial = dir.path().join(format!("run.partial-{}", child.id()));
+    let partial = out.with_file_name(format!("run.partial-{}", child.id()));
+    (child, partial)
+}
+
+#[test]
+fn sigint_leaves_no_agent_behind() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let (mut child, partial) = spawn_lockstep(&out, "60");
     let pids_file = partial.join("logs").join("pids");
     let deadline = Instant::now() + Duration::from_secs(30);
     let pids: Vec<i32> = loop {
@@ -208,22 +214,9 @@ fn sigint_leaves_no_agent_behind() {
 
 #[test]
 fn a_sigkilled_mesh_run_leaves_its_agents_logs_and_rows_marked_incomplete() {
-    let agent = agent_bin();
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run");
-    let mut child = Command::new(simbridge())
-        .arg("run")
-        .arg(scenario())
-        .args(["--mode", "lockstep", "--no-plots", "--duration", "600"])
-        .arg("--out")
-        .arg(&out)
-        .arg("--agent-bin")
-        .arg(&agent)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn the simbridge");
-    let partial = dir.path().join(format!("run.partial-{}", child.id()));
+    let (mut child, partial) = spawn_lockstep(&out, "600");
     let trajectory = partial.join("trajectory.csv");
     // The event: ticks have reached trajectory.csv on disk (past its first
     // 64 KiB buffer), so the run is in the middle of writing.

@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 
 pub mod netns;
+mod run_dir;
 pub mod starve;
 
 /// A test that cannot run on this machine (no root, a missing tool) says
@@ -148,6 +149,7 @@ pub fn ok(status: &ExitStatus) -> bool {
 
 /// A free TCP port on 127.0.0.1 (the launcher's own helper).
 pub use flockmesh_simbridge::mesh::free_port;
+pub use run_dir::{partial_run_dir, wait_for_run_file};
 
 /// Polls `probe` every 20 ms until it returns `Some`, at most `timeout`;
 /// the error names `what` was awaited.
@@ -354,39 +356,6 @@ pub fn launch(scenario: &Path, mode: &str, run_dir: &Path, extra: &[&str]) -> Re
         .args(extra);
     let logs = run_dir.with_extension("logs");
     Process::spawn(cmd, &logs, "simbridge", Some(run_dir.display().to_string()))
-}
-
-/// The folder a run in progress writes: `<run>.partial-<pid>` beside
-/// `run` (the run folder appears only when the run is complete,
-/// `flockmesh_simbridge::run_folder::Staged`), the newest if there are
-/// several; `None` while there is none.
-pub fn partial_run_dir(run: &Path) -> Option<PathBuf> {
-    let name = format!("{}.partial-", run.file_name()?.to_string_lossy());
-    let parent = run.parent()?;
-    std::fs::read_dir(parent)
-        .ok()?
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with(&name))
-        .filter_map(|e| Some((e.metadata().ok()?.modified().ok()?, e.path())))
-        .max()
-        .map(|(_, path)| path)
-}
-
-/// Waits, at most `timeout`, until the run in progress for `run` has
-/// written `relative` (`agents/uav3.toml`, `logs/pids`) and returns its
-/// path, in the partial folder or, once the run is complete, in `run`.
-pub fn wait_for_run_file(run: &Path, relative: &str, timeout: Duration) -> Option<PathBuf> {
-    let end = Instant::now() + timeout;
-    while Instant::now() < end {
-        for dir in partial_run_dir(run).into_iter().chain([run.to_path_buf()]) {
-            let path = dir.join(relative);
-            if path.is_file() {
-                return Some(path);
-            }
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    None
 }
 
 /// A realtime run whose agents are started by the test (`--agents
