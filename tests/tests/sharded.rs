@@ -121,13 +121,15 @@ fn sharded_keys_are_refused_in_lockstep_and_below_r() {
         assert!(!status.success(), "{mode} with cell {cell} ran");
         let logs = sim.logs();
         assert!(logs.contains(want), "{mode} {cell}: {logs}");
-        // The refused run left its folder marked incomplete, with no agent log.
-        let partial = flockmesh_tests::partial_run_dir(&run).expect("the refused run's folder");
-        assert!(partial.join("INCOMPLETE").is_file());
-        assert!(
-            !partial.join("logs/uav1.log").exists(),
-            "an agent was started"
-        );
+        // Refused before any agent started: no run folder; a folder the run
+        // had begun is marked incomplete and holds no agent log.
+        if let Some(partial) = flockmesh_tests::partial_run_dir(&run) {
+            assert!(partial.join("INCOMPLETE").is_file());
+            assert!(
+                !partial.join("logs/uav1.log").exists(),
+                "an agent was started"
+            );
+        }
         assert!(!run.exists(), "a refused run left {}", run.display());
     }
 }
