@@ -570,7 +570,9 @@ mod launcher {
             write_file(dir.path(), "long.toml", &mesh_scenario("long", 3, 60.0, "")).unwrap();
         let run = dir.path().join("run");
         let mut sim = launch(&scenario, "realtime", &run, &[]).unwrap();
-        let needle = run.join("agents").display().to_string();
+        // The agents' config paths, in the folder the run writes until it
+        // is complete (`<run>.partial-<pid>/agents/`).
+        let needle = format!("{}.partial-", run.display());
         flockmesh_tests::wait_until(Duration::from_secs(30), "three agents running", || {
             (agents_mentioning(&needle).len() == 3).then_some(())
         })

@@ -45,12 +45,14 @@ fn a_formation_converges_across_hosts_with_ten_percent_loss() {
     let endpoint = format!("tcp/{}:{port}", hosts.hub_ip());
     let run = dir.path().join("run");
     let mut sim = launch_external(&scenario, &run, &endpoint, "uav3").unwrap();
+    // The run writes its folder under a partial name until it is complete.
+    let staged = flockmesh_tests::partial_run_dir(&run).expect("the run in progress");
     let agent = bin("flockmesh-agent").unwrap();
     let mut agents = Vec::new();
     for (id, host) in ids.iter().zip(["a", "b", "c"]) {
         let mut cmd = hosts.command(host, &agent);
         cmd.arg("run")
-            .arg(run.join("agents").join(format!("{id}.toml")))
+            .arg(staged.join("agents").join(format!("{id}.toml")))
             .args([
                 "--mode",
                 "client",

@@ -74,6 +74,8 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     let endpoint = format!("tcp/{}:{port}", hosts.hub_ip());
     let run = dir.path().join("run");
     let mut sim = launch_external(&scenario, &run, &endpoint, "ugv3").unwrap();
+    // The run writes its folder under a partial name until it is complete.
+    let staged = flockmesh_tests::partial_run_dir(&run).expect("the run in progress");
     let agent = bin("flockmesh-agent").unwrap();
     let placement: BTreeMap<&str, Option<&str>> = [
         ("uav1", None),
@@ -86,7 +88,7 @@ fn a_partitioned_leader_is_replaced_and_one_leader_remains_after_the_heal() {
     .into();
     let mut agents = Vec::new();
     for (id, host) in &placement {
-        let file: PathBuf = run.join("agents").join(format!("{id}.toml"));
+        let file: PathBuf = staged.join("agents").join(format!("{id}.toml"));
         let mut cmd = match host {
             Some(h) => hosts.command(h, &agent),
             None => Command::new(&agent),

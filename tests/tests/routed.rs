@@ -72,11 +72,10 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
         .args(["--listen", &sim_ep, "--out"])
         .arg(&run);
     let mut sim = Process::spawn(cmd, &logs, "simbridge", None).unwrap();
-    assert!(
-        wait_for_run_file(&run, "agents/uav3.toml", Duration::from_secs(20)).is_some(),
-        "{}",
-        sim.logs()
-    );
+    // The run writes its folder under a partial name until it is complete.
+    let staged = wait_for_run_file(&run, "agents/uav3.toml", Duration::from_secs(20))
+        .and_then(|file| Some(file.parent()?.parent()?.to_path_buf()))
+        .unwrap_or_else(|| panic!("no agent files after 20 s\n{}", sim.logs()));
 
     // The ground station: the router of both subnets, linked to the
     // simbridge, and a (last-ranked) coordinator candidate.
@@ -97,7 +96,7 @@ fn a_ground_router_joins_two_subnets_into_one_fleet() {
     for (id, host, router) in &placement {
         let mut cmd = hosts.command(host, &agent);
         cmd.arg("run")
-            .arg(run.join("agents").join(format!("{id}.toml")))
+            .arg(staged.join("agents").join(format!("{id}.toml")))
             .arg("--config")
             .arg(&client_conf)
             .args(["--connect", &format!("tcp/{router}:7447")]);
