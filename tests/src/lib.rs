@@ -18,6 +18,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 
 pub mod netns;
+mod run_dir;
 pub mod starve;
 mod tools;
 
@@ -151,6 +152,7 @@ pub fn ok(status: &ExitStatus) -> bool {
 
 /// A free TCP port on 127.0.0.1 (the launcher's own helper).
 pub use flockmesh_simbridge::mesh::free_port;
+pub use run_dir::{partial_run_dir, wait_for_run_file};
 
 /// Polls `probe` every 20 ms until it returns `Some`, at most `timeout`;
 /// the error names `what` was awaited.
@@ -376,8 +378,8 @@ pub fn launch_external(
         run_dir,
         &["--agents", "external", "--listen", endpoint, "--lab"],
     )?;
-    let file = run_dir.join("agents").join(format!("{last_id}.toml"));
-    if !netns::wait_for_file(&file, Duration::from_secs(20)) {
+    let file = format!("agents/{last_id}.toml");
+    if wait_for_run_file(run_dir, &file, Duration::from_secs(20)).is_none() {
         anyhow::bail!("no agent files after 20 s\n{}", sim.logs());
     }
     Ok(sim)
