@@ -106,8 +106,11 @@ class CflibRadio:
 class Bridge:
     """The decisions, separate from the IO so they can be read in one place."""
 
-    def __init__(self, stale_s):
+    def __init__(self, stale_s, own_id=None, max_speed=None):
         self.stale_s = stale_s
+        self.own_id = own_id
+        self.max_speed = max_speed
+        self.refused = {}
         self.last_cmd = None
         self.last_cmd_at = None
         self.z_ref = None
@@ -116,7 +119,34 @@ class Bridge:
         self.events = []
 
     def on_cmd(self, cmd, now):
+        """Takes a decoded command unless it is not from this robot's agent
+        (another sender in its header) or out of the agent's sequence while
+        that sequence is live (a replay; a restarted agent's new sequence is
+        taken once the old one has gone stale). Returns the reason it was
+        refused, or None; refusals are counted in `self.refused`."""
+        reason = None
+        if self.own_id is not None and cmd["header"]["sender"] != self.own_id:
+            reason = "not from this robot's agent"
+        elif (self.last_cmd is not None and self.last_cmd_at is not None
+              and now - self.last_cmd_at <= self.stale_s
+              and cmd["header"]["seq"] <= self.last_cmd["header"]["seq"]):
+            reason = "out of sequence"
+        if reason is not None:
+            self.refused[reason] = self.refused.get(reason, 0) + 1
+            return reason
         self.last_cmd, self.last_cmd_at = cmd, now
+        return None
+
+    def limited(self, vx, vy, vz):
+        """The velocity scaled down to --max-speed (the robot's own limit):
+        a command never makes the Crazyflie fly faster than it may."""
+        if self.max_speed is None:
+            return vx, vy, vz
+        norm = math.sqrt(vx * vx + vy * vy + vz * vz)
+        if norm <= self.max_speed:
+            return vx, vy, vz
+        k = self.max_speed / norm
+        return vx * k, vy * k, vz * k
 
     def setpoint(self, z_now, now, dt):
         """(vx_body, vy_body, yaw_rate, z) to send, None to stop the motors,
@@ -143,8 +173,9 @@ class Bridge:
         sp = cmd["setpoint"]
         if cmd["mode"] == "Hold" or sp["kind"] != "Velocity":
             return (0.0, 0.0, 0.0, self.z_ref)
-        self.z_ref = max(0.0, self.z_ref + sp["world"][2] * dt)
-        return (sp["body"][0], sp["body"][1], sp["yaw_rate_rad_s"], self.z_ref)
+        vx, vy, vz = self.limited(sp["body"][0], sp["body"][1], sp["world"][2])
+        self.z_ref = max(0.0, self.z_ref + vz * dt)
+        return (vx, vy, sp["yaw_rate_rad_s"], self.z_ref)
 
 
 def main() -> int:
@@ -157,6 +188,9 @@ def main() -> int:
     ap.add_argument("--sim", action="store_true", help="stand-in radio instead of a Crazyflie")
     ap.add_argument("--start", default="0,0,1", help="--sim: start position x,y,z")
     ap.add_argument("--stale-s", type=float, default=0.5)
+    ap.add_argument("--max-speed", type=float, default=1.0,
+                    help="the robot's own speed limit (m/s): faster commands are scaled down "
+                         "to it (default 1.0, deploy/agents/uav.toml's)")
     ap.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: never)")
     ap.add_argument("--until-landed", action="store_true",
                     help="stop once the robot has landed (bounded by --seconds)")
@@ -179,7 +213,10 @@ def main() -> int:
         return 2
 
     prefix = f"flockmesh/{wire.WIRE_VERSION}/{args.fleet}/robot/{args.id}"
-    bridge = Bridge(args.stale_s)
+    if not (args.max_speed > 0.0 and math.isfinite(args.max_speed)):
+        print(f"--max-speed {args.max_speed}: must be finite and > 0", file=sys.stderr)
+        return 2
+    bridge = Bridge(args.stale_s, own_id=args.id, max_speed=args.max_speed)
     lock = threading.Lock()
     rejected = [0]
 

@@ -122,3 +122,46 @@ fn the_bridge_refuses_an_unauthenticated_endpoint_off_loopback() {
         "{err}"
     );
 }
+
+/// The bridge's own defence, on its decision core: a command whose header
+/// names another sender, or that replays the agent's live sequence, is
+/// refused and counted; a restarted agent's new sequence is taken once the
+/// old one is stale; a 3.2 m/s command flies at the robot's 1 m/s.
+#[test]
+fn the_bridge_takes_only_its_agents_commands_and_holds_to_its_speed_limit() {
+    if flockmesh_tests::python_zenoh_missing(
+        "the_bridge_takes_only_its_agents_commands_and_holds_to_its_speed_limit",
+    ) {
+        return;
+    }
+    let script = r#"
+import importlib.util, sys
+sys.path.insert(0, sys.argv[1])
+spec = importlib.util.spec_from_file_location("cb", sys.argv[1] + "/crazyflie_bridge.py")
+cb = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(cb)
+b = cb.Bridge(0.5, own_id="uav1", max_speed=1.0)
+def cmd(sender, seq, vx):
+    return {"header": {"sender": sender, "seq": seq}, "mode": "Track",
+            "setpoint": {"kind": "Velocity", "world": [vx, 0.0, 0.0],
+                         "body": [vx, 0.0, 0.0], "yaw_rate_rad_s": 0.0}}
+assert b.on_cmd(cmd("uav1", 5, 3.2), 0.0) is None
+assert b.on_cmd(cmd("intruder", 6, 0.0), 0.01) == "not from this robot's agent"
+assert b.on_cmd(cmd("uav1", 5, 0.0), 0.02) == "out of sequence"
+vx, vy, _, _ = b.setpoint(1.0, 0.03, 0.02)
+assert abs(vx - 1.0) < 1e-12 and vy == 0.0, (vx, vy)
+assert b.on_cmd(cmd("uav1", 1, 0.5), 0.6) is None, "a restarted agent"
+assert b.refused == {"not from this robot's agent": 1, "out of sequence": 1}, b.refused
+print("ok")
+"#;
+    let out = Command::new("python3")
+        .args(["-c", script])
+        .arg(workspace_root().join("clients/python"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success() && String::from_utf8_lossy(&out.stdout).trim() == "ok",
+        "{}",
+        describe(&out)
+    );
+}
