@@ -320,3 +320,20 @@ pub(super) fn terms_of(t: &Telemetry) -> flockmesh_agent::law::Terms {
         total: v(&t.total),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_robot_holds_to_its_speed_limit_whatever_it_is_told() {
+        // 3.2 m/s against a 1 m/s limit: flown at 1 m/s, same direction.
+        let v = clamp_speed(Vec3::new(3.2, 0.0, 0.0), Some(1.0));
+        assert_eq!(v, Vec3::new(1.0, 0.0, 0.0));
+        // Within the limit (an agent's own, already limited command): the
+        // same bits, so a lockstep run still equals the pure one.
+        let own = Vec3::new(0.6, -0.8, 0.0) * (1.0 - 1e-12);
+        assert_eq!(clamp_speed(own, Some(1.0)), own);
+        assert_eq!(clamp_speed(Vec3::new(9.0, 0.0, 0.0), None).x, 9.0);
+    }
+}
