@@ -58,7 +58,7 @@ fn newer_seq_replaces_older_or_equal_is_ignored() {
         Ok(Upsert::Inserted { evicted: vec![] })
     );
     assert_eq!(
-        t.upsert("a", uav(7, [2.0, 0.0, 0.0]), ms(10)),
+        t.upsert("a", uav(7, [1.1, 0.0, 0.0]), ms(10)),
         Ok(Upsert::Updated)
     );
     // Reordered (6 < 7) and duplicated (7 = 7) samples are refused.
@@ -77,7 +77,7 @@ fn newer_seq_replaces_older_or_equal_is_ignored() {
         })
     );
     let e = t.get("a").unwrap();
-    assert_eq!(e.pose.q, Vec3::new(2.0, 0.0, 0.0));
+    assert_eq!(e.pose.q, Vec3::new(1.1, 0.0, 0.0));
     assert_eq!(e.pose.seq, 7);
     // An ignored sample does not refresh the entry.
     assert_eq!(e.received_at, ms(10));
@@ -96,10 +96,13 @@ fn a_sender_that_left_is_lost_at_once_and_accepted_again_from_seq_zero() {
         .is_empty());
     assert_eq!(ids_of(&t.lost(ms(1))), ["a"]);
     assert_eq!(t.lost(ms(1))[0].pose.q, Vec3::new(1.0, 0.0, 0.0));
-    // A restart counts its seq from 0 again.
+    // A restart counts its seq from 0 again: a new sequence.
     assert_eq!(
         t.upsert("a", uav(0, [1.5, 0.0, 0.0]), ms(5)),
-        Ok(Upsert::Updated)
+        Ok(Upsert::Rebased {
+            stored_seq: 100,
+            seq: 0
+        })
     );
     assert!(t.lost(ms(6)).is_empty());
     assert_eq!(
