@@ -609,8 +609,8 @@ mod tests {
         // Found by fuzzing (fuzz/fuzz_targets/keys.rs): the parser read
         // only the first four chunks after the fleet, so a sharded pose key
         // with more was taken for the pose of its fourth chunk.
-        for extra in ["pose/-3/11/h/v3", "pose/0/0/uav1/x/y", "robot/a/state/x"] {
-            let key = format!("flockmesh/v3/lund/{extra}");
+        for extra in ["pose/-3/11/h/v4", "pose/0/0/uav1/x/y", "robot/a/state/x"] {
+            let key = format!("flockmesh/v4/lund/{extra}");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::UnknownTopic { rest, .. } if rest == extra),

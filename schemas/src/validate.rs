@@ -153,7 +153,7 @@ pub enum Violation {
     },
     /// A finite number beyond what a physical fleet can mean (see the
     /// physical bounds in [`limits`](crate::limits)).
-    #[error("{value} is beyond the physical bound ±{bound} {unit}")]
+    #[error("{value:e} is beyond the physical bound ±{bound} {unit}")]
     OutOfBounds {
         /// The value.
         value: f64,
@@ -386,8 +386,9 @@ mod tests {
         let err = direction(&[0.0, 1e-300, 0.0], &root).unwrap_err();
         assert_eq!(
             err.violation,
+            // Its square underflows: the norm is 0.
             Violation::TooShort {
-                norm: 1e-300,
+                norm: 0.0,
                 min: 1e-6
             }
         );

@@ -212,8 +212,15 @@ pub fn finite() -> impl Strategy<Value = f64> {
     F::POSITIVE | F::NEGATIVE | F::NORMAL | F::SUBNORMAL | F::ZERO
 }
 
+/// Any finite f64 within the physical bounds of a velocity (±100), which
+/// every vector field of the protocol accepts; subnormals and zeros of both
+/// signs included.
+pub fn bounded() -> impl Strategy<Value = f64> {
+    finite().prop_map(|x| if x.abs() <= 100.0 { x } else { x % 100.0 })
+}
+
 pub fn vec3() -> impl Strategy<Value = [f64; 3]> {
-    proptest::array::uniform3(finite())
+    proptest::array::uniform3(bounded())
 }
 
 pub fn stamp() -> impl Strategy<Value = Stamp> {
@@ -314,10 +321,12 @@ pub fn goal_s() -> impl Strategy<Value = Goal> {
 
 pub fn shape() -> impl Strategy<Value = Shape> {
     prop_oneof![
-        (vec3(), 1e-9..1e9f64).prop_map(|(centre, radius)| Shape::Sphere { centre, radius }),
+        (vec3(), 1e-9..1e4f64).prop_map(|(centre, radius)| Shape::Sphere { centre, radius }),
         (
             vec3(),
-            vec3().prop_filter("non-zero normal", |n| n.iter().any(|&c| c != 0.0))
+            vec3().prop_filter("a normal of norm >= 1e-6", |n| {
+                n.iter().map(|c| c * c).sum::<f64>().sqrt() >= limits::MIN_DIRECTION_NORM
+            })
         )
             .prop_map(|(point, normal)| Shape::Wall { point, normal }),
     ]

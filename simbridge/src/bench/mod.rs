@@ -110,7 +110,12 @@ async fn open(
         config: None,
         mode: Some(mode),
         connect: connect.map(str::to_owned).into_iter().collect(),
-        listen: listen.map(str::to_owned).into_iter().collect(),
+        // A peer listens on loopback only: the bench is a local mesh.
+        listen: listen
+            .or((mode == SessionMode::Peer).then_some("tcp/127.0.0.1:0"))
+            .map(str::to_owned)
+            .into_iter()
+            .collect(),
         no_multicast_scouting: true,
         lease_ms: None,
         lab: false,
