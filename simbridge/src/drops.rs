@@ -39,17 +39,16 @@ impl DropWatch {
                 r.reason,
                 r.sender.as_ref().map(|s| s.as_str().to_owned()),
             );
-            let (count, reported) = self.rows.entry(key.clone()).or_insert((0, 0));
+            let seen = self.rows.get(&key).map_or(0, |(c, _)| *c);
             // Counts only grow; a restarted agent starts again from zero
             // and adds to what was seen.
-            *count = if r.count >= *count {
+            let count = if r.count >= seen {
                 r.count
             } else {
-                count.saturating_add(r.count)
+                seen.saturating_add(r.count)
             };
-            if *count > 0 && (*reported == 0 || *count >= reported.saturating_mul(2)) {
-                *reported = *count;
-                events.push(event(&key, *count));
+            if count > 0 {
+                events.extend(self.observe_row(key, count));
             }
         }
         events

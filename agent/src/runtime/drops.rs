@@ -78,20 +78,14 @@ impl Drops {
         now: Duration,
     ) -> Option<Logged> {
         self.total = self.total.saturating_add(1);
-        match sender {
-            Some(id) if self.rows.contains_key(&(reason, id.clone())) => {
-                if let Some(n) = self.rows.get_mut(&(reason, id.clone())) {
-                    *n = n.saturating_add(1);
-                }
-            }
-            Some(id) if self.rows.len() < TRACKED_ROWS => {
-                self.rows.insert((reason, id.clone()), 1);
-            }
-            _ => {
-                let n = self.overflow.entry(reason).or_insert(0);
-                *n = n.saturating_add(1);
-            }
-        }
+        let tracked = sender
+            .map(|id| (reason, id.clone()))
+            .filter(|key| self.rows.contains_key(key) || self.rows.len() < TRACKED_ROWS);
+        let n = match tracked {
+            Some(key) => self.rows.entry(key).or_insert(0),
+            None => self.overflow.entry(reason).or_insert(0),
+        };
+        *n = n.saturating_add(1);
         let sender_verdict = self.per_sender.record(key, now);
         if !sender_verdict.log || !self.per_reason.record(reason.as_str(), now).log {
             return None;
