@@ -14,6 +14,7 @@
 pub mod config;
 pub mod coupling;
 pub mod explain;
+pub mod flight;
 pub mod kinematics;
 pub mod law;
 pub mod mesh;

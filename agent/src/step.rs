@@ -280,6 +280,65 @@ impl Controller {
         })
     }
 
+    /// A step that flies `v_nom` (m/s, world frame; a flight phase's
+    /// guidance, [`crate::flight`]) instead of the law: the speed limit,
+    /// the safety filter, the geofence and the body frame as in
+    /// [`Controller::step`]; the law's terms are zero and its state is
+    /// kept, the stored setpoint is the result (so the law, once it runs
+    /// again, starts from the velocity flown). On error the state is not
+    /// advanced.
+    pub fn guided(
+        &mut self,
+        input: &StepInput,
+        v_nom: Vec3,
+        dt: f64,
+    ) -> Result<StepOutput, LawError> {
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        for (field, ok) in [
+            ("q", finite(&input.q)),
+            ("p", finite(&input.p)),
+            ("yaw_rad", input.yaw_rad.is_finite()),
+            ("guidance", finite(&v_nom)),
+            ("dt", dt.is_finite() && dt > 0.0),
+        ] {
+            if !ok {
+                return Err(LawError::NonFinite {
+                    field: field.into(),
+                });
+            }
+        }
+        self.limits.validate()?;
+        let fence = self.limits.geofence.as_ref();
+        let v_nom = saturate(v_nom, self.limits.max_speed);
+        let own = safety::Own {
+            kind: self.kind,
+            q: input.q,
+            p: input.p,
+            obstacles: input.safety.obstacles.unwrap_or(input.obstacles),
+            fence,
+            max_speed: self.limits.max_speed,
+        };
+        let (v, safety) = safety::filter(&self.safety, &own, &input.safety, v_nom);
+        let world = apply_geofence(v, &input.q, dt, fence);
+        self.state.velocity_setpoint = world;
+        Ok(StepOutput {
+            command: Command {
+                world_velocity: world,
+                body_velocity: world_to_body(&world, input.yaw_rad),
+            },
+            terms: Terms::default(),
+            u: world,
+            neighbours_used: Vec::new(),
+            safety,
+        })
+    }
+
+    /// Motors off: the stored setpoint is zero (a robot on the floor, or
+    /// on a deck), so a take-off starts from rest.
+    pub fn idle(&mut self) {
+        self.state.velocity_setpoint = Vec3::zeros();
+    }
+
     /// The state after the last successful step.
     pub fn state(&self) -> &ControllerState {
         &self.state

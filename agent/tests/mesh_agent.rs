@@ -132,6 +132,9 @@ fn state(agent: &str, seq: u64, stamp: Stamp, q: [f64; 3]) -> RobotState {
         p: [0.0; 3],
         yaw_rad: 0.0,
         yaw_rate_rad_s: 0.0,
+        battery: None,
+        link: None,
+        settled: true,
     }
 }
 
@@ -358,6 +361,7 @@ async fn lockstep_tick_case(case: LockstepCase) -> RunReport {
         q: other_q,
         p: [0.1, 0.0, 0.0],
         yaw_rad: 0.0,
+        phase: flockmesh_schemas::FlightPhase::Flying,
     };
     h.put(h.keys.pose(&id("uav2")), &pose).await;
 
@@ -490,6 +494,7 @@ async fn a_silent_neighbour_stays_an_obstacle_until_it_is_gone() {
         q: [0.45, 0.0, 1.0],
         p: [0.0; 3],
         yaw_rad: 0.0,
+        phase: flockmesh_schemas::FlightPhase::Flying,
     };
     // Reciprocal barrier, heard: v_x <= (κ/2)·h, h = 0.45 − 0.15 − 0.05 −
     // 1 m/s·age; lost: uav2's band (0.5 m) covers uav1, so v_x <= 0: uav1

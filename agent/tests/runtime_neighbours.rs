@@ -24,6 +24,7 @@ fn pose(kind: RobotKind, seq: u64, q: [f64; 3], p: [f64; 3]) -> PoseSample {
         yaw_rad: 0.0,
         seq,
         stamp: Stamp::UnixNanos(seq * 20_000_000),
+        phase: flockmesh_schemas::FlightPhase::Flying,
     }
 }
 

@@ -10,7 +10,7 @@ import re
 import struct
 
 ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
-WIRE_VERSION = "v4"
+WIRE_VERSION = "v5"
 
 
 class Reader:
@@ -73,6 +73,10 @@ def header(r: Reader) -> dict:
     return {"sender": sender, "seq": seq, "stamp": stamp}
 
 
+PHASES = ("Ground", "TakingOff", "Flying", "Holding", "Landing", "Rendezvous", "Landed")
+FLIGHT_ORDERS = ("Takeoff", "Land", "Hold", "Resume")
+
+
 def decode_pose(payload: bytes) -> dict:
     r = Reader(payload)
     pose = {
@@ -81,9 +85,53 @@ def decode_pose(payload: bytes) -> dict:
         "q": r.vec3(),
         "p": r.vec3(),
         "yaw_rad": r.f64(),
+        "phase": r.variant(PHASES),
     }
     r.end()
     return pose
+
+
+def _option_f64(r: "Reader"):
+    tag = r.varint()
+    if tag == 0:
+        return None
+    if tag != 1:
+        raise ValueError(f"bad option tag {tag}")
+    return r.f64()
+
+
+def decode_robot_state(payload: bytes) -> dict:
+    r = Reader(payload)
+    out = {
+        "header": header(r),
+        "kind": r.variant(("Uav", "Ugv")),
+        "q": r.vec3(),
+        "p": r.vec3(),
+        "yaw_rad": r.f64(),
+        "yaw_rate_rad_s": r.f64(),
+        "battery": _option_f64(r),
+        "link": _option_f64(r),
+    }
+    settled = r.varint()
+    if settled > 1:
+        raise ValueError(f"bad bool {settled}")
+    out["settled"] = bool(settled)
+    r.end()
+    return out
+
+
+def decode_flight(payload: bytes) -> dict:
+    r = Reader(payload)
+    out = {"header": header(r), "order": r.variant(FLIGHT_ORDERS)}
+    if out["order"] == "Takeoff":
+        out["height_m"] = r.f64()
+    out["ids"] = [r.ident() for _ in range(r.varint())]
+    force = r.varint()
+    if force > 1:
+        raise ValueError(f"bad bool {force}")
+    out["force"] = bool(force)
+    r.end()
+    return out
 
 
 CMD_MODES = ("Track", "Hold", "Stop")
@@ -137,9 +185,40 @@ class Writer:
         return self
 
 
-def encode_robot_state(sender: str, seq: int, unix_nanos: int, kind: str, q, p, yaw_rad: float, yaw_rate_rad_s: float) -> bytes:
+def _fraction(name: str, v):
+    if v is not None and not (math.isfinite(v) and 0.0 <= v <= 1.0):
+        raise ValueError(f"{name} must be a fraction in [0, 1], got {v}")
+    return v
+
+
+def encode_robot_state(sender: str, seq: int, unix_nanos: int, kind: str, q, p, yaw_rad: float,
+                       yaw_rate_rad_s: float, battery=None, link=None, settled: bool = True) -> bytes:
+    """A RobotState (v5): battery and link are fractions in [0, 1] or None."""
     w = Writer().ident(sender).varint(seq).varint(1).varint(unix_nanos)
     w.varint(("Uav", "Ugv").index(kind)).vec3(q).vec3(p).f64(yaw_rad).f64(yaw_rate_rad_s)
+    for name, v in (("battery", battery), ("link", link)):
+        v = _fraction(name, v)
+        if v is None:
+            w.varint(0)
+        else:
+            w.varint(1).f64(float(v))
+    w.varint(1 if settled else 0)
+    return bytes(w.out)
+
+
+def encode_flight(sender: str, seq: int, unix_nanos: int, order: str, height_m=None, ids=(), force=False) -> bytes:
+    """A Flight order: order is Takeoff (with height_m), Land, Hold or Resume."""
+    w = Writer().ident(sender).varint(seq).varint(1).varint(unix_nanos)
+    w.varint(FLIGHT_ORDERS.index(order))
+    if order == "Takeoff":
+        if height_m is None or not (math.isfinite(height_m) and height_m > 0):
+            raise ValueError(f"height_m must be > 0, got {height_m}")
+        w.f64(float(height_m))
+    ids = sorted(set(ids))
+    w.varint(len(ids))
+    for i in ids:
+        w.ident(i)
+    w.varint(1 if force else 0)
     return bytes(w.out)
 
 

@@ -241,6 +241,10 @@ mod tests {
                 term,
                 leader: id(l),
             }),
+            phase: flockmesh_schemas::FlightPhase::Flying,
+            battery: None,
+            link: None,
+            not_ready: Vec::new(),
         }
     }
 

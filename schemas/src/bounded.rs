@@ -108,8 +108,11 @@ bounded_vecs! {
     neighbours => limits::MAX_NEIGHBOURS;
     /// `Telemetry.drops`.
     drops => limits::MAX_DROP_ROWS;
-    /// `SimClock.roster` (as many agents as a neighbour list may name).
+    /// `SimClock.roster` and `Flight.ids` (as many agents as a neighbour
+    /// list may name).
     roster => limits::MAX_NEIGHBOURS;
+    /// `Telemetry.not_ready`.
+    not_ready => limits::MAX_NOT_READY;
 }
 
 /// Free-text strings (`Estop.reason`).

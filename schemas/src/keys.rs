@@ -7,7 +7,7 @@
 //! keys), so the key shape is defined in one place and tested against
 //! Zenoh's own key-expression parser.
 //!
-//! | builder | key (after `flockmesh/v4/<fleet>/`) | payload |
+//! | builder | key (after `flockmesh/v5/<fleet>/`) | payload |
 //! |---|---|---|
 //! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
 //! | [`Keys::cell_pose`] | `pose/<cx>/<cy>/<id>` | [`Pose`](crate::Pose), sharded layout |
@@ -19,6 +19,8 @@
 //! | [`Keys::candidate`] | `coord/candidate/<id>` | none: a liveliness token |
 //! | [`Keys::assignment`] | `coord/assignment` | [`Assignment`](crate::Assignment) |
 //! | [`Keys::estop`] | `estop` | [`Estop`](crate::Estop) |
+//! | [`Keys::flight`] | `flight` | [`Flight`](crate::Flight) |
+//! | [`Keys::mocap`] | `mocap/<id>` | [`RobotState`](crate::RobotState), a motion-capture measurement for the robot's bridge |
 //! | [`Keys::telemetry`] | `telemetry/<id>` | [`Telemetry`](crate::Telemetry) |
 //! | [`Keys::sim_clock`] | `sim/clock` | [`SimClock`](crate::SimClock) |
 //! | [`Keys::alive`] | `alive/<id>` | none: every agent's liveliness token |
@@ -44,7 +46,7 @@ pub const KEY_ROOT: &str = "flockmesh";
 
 /// The wire version chunk. Bump it with any change of a message layout
 /// (field order, field type, variant order) or of a key's shape.
-pub const WIRE_VERSION: &str = "v4";
+pub const WIRE_VERSION: &str = "v5";
 
 /// A cell of the horizontal pose grid: `(⌊x / s⌋, ⌊y / s⌋)` for cell
 /// size `s` (m). Heights are not sharded: fleets spread over the ground,
@@ -138,6 +140,13 @@ pub enum Topic {
     Assignment,
     /// `estop`.
     Estop,
+    /// `flight`.
+    Flight,
+    /// `mocap/<id>`.
+    Mocap {
+        /// The tracked robot.
+        id: AgentId,
+    },
     /// `telemetry/<id>`.
     Telemetry {
         /// The publishing agent.
@@ -163,12 +172,14 @@ impl Topic {
             | Topic::RobotCmd { id }
             | Topic::Candidate { id }
             | Topic::Telemetry { id }
+            | Topic::Mocap { id }
             | Topic::Alive { id } => Some(id),
             Topic::Goal
             | Topic::Obstacles
             | Topic::Obstacle { .. }
             | Topic::Assignment
             | Topic::Estop
+            | Topic::Flight
             | Topic::SimClock => None,
         }
     }
@@ -178,13 +189,14 @@ impl Topic {
     pub fn payload(&self) -> Option<&'static str> {
         Some(match self {
             Topic::Pose { .. } | Topic::CellPose { .. } => "Pose",
-            Topic::RobotState { .. } => "RobotState",
+            Topic::RobotState { .. } | Topic::Mocap { .. } => "RobotState",
             Topic::RobotCmd { .. } => "RobotCmd",
             Topic::Goal => "Goal",
             Topic::Obstacles | Topic::Obstacle { .. } => "Obstacles",
             Topic::Candidate { .. } | Topic::Alive { .. } => return None,
             Topic::Assignment => "Assignment",
             Topic::Estop => "Estop",
+            Topic::Flight => "Flight",
             Topic::Telemetry { .. } => "Telemetry",
             Topic::SimClock => "SimClock",
         })
@@ -230,7 +242,7 @@ pub enum KeyError {
     UnknownTopic {
         /// The key (truncated for display).
         key: String,
-        /// The part after `flockmesh/v4/<fleet>/`.
+        /// The part after `flockmesh/v5/<fleet>/`.
         rest: String,
     },
     /// A cell chunk of a sharded pose key is not a decimal i32.
@@ -285,7 +297,7 @@ impl Keys {
         &self.fleet
     }
 
-    /// `flockmesh/v4/<fleet>`, the prefix of every key of the fleet.
+    /// `flockmesh/v5/<fleet>`, the prefix of every key of the fleet.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
@@ -361,6 +373,25 @@ impl Keys {
         self.key(format_args!("estop"))
     }
 
+    /// `…/flight`: the mission station's flight order, a
+    /// [`Flight`](crate::Flight).
+    pub fn flight(&self) -> String {
+        self.key(format_args!("flight"))
+    }
+
+    /// `…/mocap/<id>`: a motion-capture system's measurement of the robot,
+    /// a [`RobotState`](crate::RobotState) its bridge feeds to the robot
+    /// (the Crazyflie's external position) and fuses into the state it
+    /// publishes.
+    pub fn mocap(&self, id: &AgentId) -> String {
+        self.key(format_args!("mocap/{id}"))
+    }
+
+    /// `…/mocap/*`: every motion-capture measurement.
+    pub fn all_mocap(&self) -> String {
+        self.key(format_args!("mocap/*"))
+    }
+
     /// `…/telemetry/<id>`: the agent's [`Telemetry`](crate::Telemetry).
     pub fn telemetry(&self, id: &AgentId) -> String {
         self.key(format_args!("telemetry/{id}"))
@@ -391,6 +422,8 @@ impl Keys {
             Topic::Candidate { id } => self.candidate(id),
             Topic::Assignment => self.assignment(),
             Topic::Estop => self.estop(),
+            Topic::Flight => self.flight(),
+            Topic::Mocap { id } => self.mocap(id),
             Topic::Telemetry { id } => self.telemetry(id),
             Topic::SimClock => self.sim_clock(),
             Topic::Alive { id } => self.alive(id),
@@ -505,6 +538,8 @@ pub fn parse_key(key: &str) -> Result<ParsedKey, KeyError> {
         ["coord", "candidate", id] => Topic::Candidate { id: agent(id)? },
         ["coord", "assignment"] => Topic::Assignment,
         ["estop"] => Topic::Estop,
+        ["flight"] => Topic::Flight,
+        ["mocap", id] => Topic::Mocap { id: agent(id)? },
         ["telemetry", id] => Topic::Telemetry { id: agent(id)? },
         ["sim", "clock"] => Topic::SimClock,
         ["alive", id] => Topic::Alive { id: agent(id)? },
@@ -525,31 +560,31 @@ mod tests {
     fn builders_spell_the_documented_keys() {
         let k = keys();
         let id = AgentId::new("uav-1").unwrap();
-        assert_eq!(k.prefix(), "flockmesh/v4/lund");
-        assert_eq!(k.pose(&id), "flockmesh/v4/lund/pose/uav-1");
-        assert_eq!(k.robot_state(&id), "flockmesh/v4/lund/robot/uav-1/state");
-        assert_eq!(k.robot_cmd(&id), "flockmesh/v4/lund/robot/uav-1/cmd");
-        assert_eq!(k.goal(), "flockmesh/v4/lund/goal");
-        assert_eq!(k.obstacles(), "flockmesh/v4/lund/obstacles");
+        assert_eq!(k.prefix(), "flockmesh/v5/lund");
+        assert_eq!(k.pose(&id), "flockmesh/v5/lund/pose/uav-1");
+        assert_eq!(k.robot_state(&id), "flockmesh/v5/lund/robot/uav-1/state");
+        assert_eq!(k.robot_cmd(&id), "flockmesh/v5/lund/robot/uav-1/cmd");
+        assert_eq!(k.goal(), "flockmesh/v5/lund/goal");
+        assert_eq!(k.obstacles(), "flockmesh/v5/lund/obstacles");
         let ob = ObstacleId::new("pillar").unwrap();
-        assert_eq!(k.obstacle(&ob), "flockmesh/v4/lund/obstacle/pillar");
-        assert_eq!(k.candidate(&id), "flockmesh/v4/lund/coord/candidate/uav-1");
-        assert_eq!(k.assignment(), "flockmesh/v4/lund/coord/assignment");
-        assert_eq!(k.estop(), "flockmesh/v4/lund/estop");
-        assert_eq!(k.telemetry(&id), "flockmesh/v4/lund/telemetry/uav-1");
-        assert_eq!(k.sim_clock(), "flockmesh/v4/lund/sim/clock");
-        assert_eq!(k.all_poses(), "flockmesh/v4/lund/pose/**");
+        assert_eq!(k.obstacle(&ob), "flockmesh/v5/lund/obstacle/pillar");
+        assert_eq!(k.candidate(&id), "flockmesh/v5/lund/coord/candidate/uav-1");
+        assert_eq!(k.assignment(), "flockmesh/v5/lund/coord/assignment");
+        assert_eq!(k.estop(), "flockmesh/v5/lund/estop");
+        assert_eq!(k.telemetry(&id), "flockmesh/v5/lund/telemetry/uav-1");
+        assert_eq!(k.sim_clock(), "flockmesh/v5/lund/sim/clock");
+        assert_eq!(k.all_poses(), "flockmesh/v5/lund/pose/**");
         let c = Cell { x: -3, y: 12 };
-        assert_eq!(k.cell_pose(c, &id), "flockmesh/v4/lund/pose/-3/12/uav-1");
-        assert_eq!(k.cell_poses(c), "flockmesh/v4/lund/pose/-3/12/*");
-        assert_eq!(k.all_robot_states(), "flockmesh/v4/lund/robot/*/state");
-        assert_eq!(k.all_robot_cmds(), "flockmesh/v4/lund/robot/*/cmd");
-        assert_eq!(k.all_obstacles(), "flockmesh/v4/lund/obstacle/*");
-        assert_eq!(k.all_candidates(), "flockmesh/v4/lund/coord/candidate/*");
-        assert_eq!(k.all_telemetry(), "flockmesh/v4/lund/telemetry/*");
-        assert_eq!(k.alive(&id), "flockmesh/v4/lund/alive/uav-1");
-        assert_eq!(k.all_alive(), "flockmesh/v4/lund/alive/*");
-        assert_eq!(k.fleet_wildcard(), "flockmesh/v4/lund/**");
+        assert_eq!(k.cell_pose(c, &id), "flockmesh/v5/lund/pose/-3/12/uav-1");
+        assert_eq!(k.cell_poses(c), "flockmesh/v5/lund/pose/-3/12/*");
+        assert_eq!(k.all_robot_states(), "flockmesh/v5/lund/robot/*/state");
+        assert_eq!(k.all_robot_cmds(), "flockmesh/v5/lund/robot/*/cmd");
+        assert_eq!(k.all_obstacles(), "flockmesh/v5/lund/obstacle/*");
+        assert_eq!(k.all_candidates(), "flockmesh/v5/lund/coord/candidate/*");
+        assert_eq!(k.all_telemetry(), "flockmesh/v5/lund/telemetry/*");
+        assert_eq!(k.alive(&id), "flockmesh/v5/lund/alive/uav-1");
+        assert_eq!(k.all_alive(), "flockmesh/v5/lund/alive/*");
+        assert_eq!(k.fleet_wildcard(), "flockmesh/v5/lund/**");
     }
 
     #[test]
@@ -566,13 +601,13 @@ mod tests {
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v4"),
+            parse_key("flockmesh/v5"),
             Err(KeyError::BadFleet {
                 source: IdError::Empty { .. },
                 ..
             })
         ));
-        let err = parse_key("flockmesh/v4/lund/pose/*").unwrap_err();
+        let err = parse_key("flockmesh/v5/lund/pose/*").unwrap_err();
         assert!(
             matches!(
                 &err,
@@ -584,22 +619,22 @@ mod tests {
             "{err}"
         );
         assert_eq!(
-            parse_key("flockmesh/v4/lund/pose/a/b"),
+            parse_key("flockmesh/v5/lund/pose/a/b"),
             Err(KeyError::UnknownTopic {
-                key: "flockmesh/v4/lund/pose/a/b".into(),
+                key: "flockmesh/v5/lund/pose/a/b".into(),
                 rest: "pose/a/b".into()
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v4/lund"),
+            parse_key("flockmesh/v5/lund"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v4/lund/goal/"),
+            parse_key("flockmesh/v5/lund/goal/"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v4/lund/robot/x/odom"),
+            parse_key("flockmesh/v5/lund/robot/x/odom"),
             Err(KeyError::UnknownTopic { .. })
         ));
     }
@@ -610,7 +645,7 @@ mod tests {
         // only the first four chunks after the fleet, so a sharded pose key
         // with more was taken for the pose of its fourth chunk.
         for extra in ["pose/-3/11/h/v4", "pose/0/0/uav1/x/y", "robot/a/state/x"] {
-            let key = format!("flockmesh/v4/lund/{extra}");
+            let key = format!("flockmesh/v5/lund/{extra}");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::UnknownTopic { rest, .. } if rest == extra),
@@ -662,7 +697,7 @@ mod tests {
         let parsed = parse_key(&k.cell_pose(c, &id)).unwrap();
         assert_eq!(parsed.topic, Topic::CellPose { cell: c, id });
         for bad in ["+1", "01", "1.5", "x", "99999999999"] {
-            let key = format!("flockmesh/v4/lund/pose/{bad}/0/uav1");
+            let key = format!("flockmesh/v5/lund/pose/{bad}/0/uav1");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::BadCell { chunk, .. } if chunk == bad),

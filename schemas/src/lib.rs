@@ -36,7 +36,7 @@
 //!     yaw_rad: 1.5,
 //! };
 //! let bytes = encode(&pose)?;
-//! assert_eq!(keys.pose(&me), "flockmesh/v4/lund/pose/uav-1");
+//! assert_eq!(keys.pose(&me), "flockmesh/v5/lund/pose/uav-1");
 //! assert_eq!(decode::<Pose>(&bytes)?, pose);
 //!
 //! // A NaN never reaches the wire, and the error names the field.
@@ -63,9 +63,9 @@ pub use error::{DecodeError, DecodeErrorKind, EncodeError};
 pub use id::{AgentId, FleetName, IdError, ObstacleId};
 pub use keys::{parse_key, Cell, KeyError, Keys, ParsedKey, Topic};
 pub use messages::{
-    Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, Goal, Header, Message, Obstacle,
-    Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,
-    Stamp, Telemetry, Waypoint,
+    Assignment, AssignmentRef, ClusterMsg, CmdMode, Estop, Flight, FlightOrder, FlightPhase, Goal,
+    Header, Message, NotReady, Obstacle, Obstacles, OrientationRef, Pose, RobotCmd, RobotKind,
+    RobotState, Setpoint, Shape, SimClock, Stamp, Telemetry, Waypoint,
 };
 pub use validate::{ValidationError, Violation};
 pub use wire::{decode, encode};
@@ -103,6 +103,9 @@ pub mod limits {
     /// [`Telemetry::drops`](crate::Telemetry::drops): rows of (reason,
     /// sender) drop counts; a receiver past it sums the rest per reason.
     pub const MAX_DROP_ROWS: usize = 64;
+    /// [`Telemetry::not_ready`](crate::Telemetry::not_ready): each reason
+    /// at most once.
+    pub const MAX_NOT_READY: usize = 4;
 
     // Physical bounds: what a fleet's numbers can mean. A finite value
     // far beyond them (a goal at 1e160 m) is as wrong as a NaN and does as

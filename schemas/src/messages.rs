@@ -20,8 +20,8 @@ use crate::id::{AgentId, ObstacleId};
 use crate::limits;
 use crate::validate::Violation;
 use crate::validate::{
-    direction, finite, length, max_len, non_negative, position, positive, vec3, velocity, Check,
-    Path, Unique, ValidationError,
+    direction, finite, fraction, length, max_len, non_negative, position, positive, vec3, velocity,
+    Check, Path, Unique, ValidationError,
 };
 
 /// When a message was produced.
@@ -86,6 +86,82 @@ pub enum CmdMode {
     Stop,
 }
 
+/// Where a robot is in its flight (DESIGN §10). Text formats spell it
+/// `ground`, `taking_off`, `flying`, `holding`, `landing`, `rendezvous`,
+/// `landed`.
+///
+/// A UAV starts on the `ground` when it starts at floor height, else
+/// `flying`; only a `flying` UAV runs the law and counts in the others'
+/// lattice (the safety filter counts every robot whatever its phase). A UGV
+/// is `flying` whenever its law runs (driving), `holding` when told to hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FlightPhase {
+    /// On the floor, motors idle, waiting for a take-off.
+    Ground,
+    /// Climbing vertically to the take-off height.
+    TakingOff,
+    /// The law runs.
+    Flying,
+    /// Keeping its position (a UAV in the air, a UGV on the spot).
+    Holding,
+    /// Descending vertically to the floor.
+    Landing,
+    /// Low on battery: flying to a UGV and landing on its deck.
+    Rendezvous,
+    /// Down (on the floor or a UGV's deck), motors stopped.
+    Landed,
+}
+
+impl FlightPhase {
+    /// The text spelling (`taking_off`, ...).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FlightPhase::Ground => "ground",
+            FlightPhase::TakingOff => "taking_off",
+            FlightPhase::Flying => "flying",
+            FlightPhase::Holding => "holding",
+            FlightPhase::Landing => "landing",
+            FlightPhase::Rendezvous => "rendezvous",
+            FlightPhase::Landed => "landed",
+        }
+    }
+
+    /// On the floor or a deck: `ground` or `landed`.
+    pub fn is_down(self) -> bool {
+        matches!(self, FlightPhase::Ground | FlightPhase::Landed)
+    }
+}
+
+/// Why an agent is not ready to take off (its telemetry's `not_ready`).
+/// Text formats spell it `no_state`, `not_settled`, `battery_low`,
+/// `link_poor`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NotReady {
+    /// No fresh state of its own robot.
+    NoState,
+    /// The robot's position estimate has not settled (its
+    /// [`RobotState::settled`] is false).
+    NotSettled,
+    /// The battery is below the low fraction.
+    BatteryLow,
+    /// The link quality is below the agent's bound.
+    LinkPoor,
+}
+
+impl NotReady {
+    /// The text spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            NotReady::NoState => "no_state",
+            NotReady::NotSettled => "not_settled",
+            NotReady::BatteryLow => "battery_low",
+            NotReady::LinkPoor => "link_poor",
+        }
+    }
+}
+
 /// An agent's published pose. Key: `pose/<id>`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
@@ -99,6 +175,8 @@ pub struct Pose {
     pub p: [f64; 3],
     /// Heading about world z, radians.
     pub yaw_rad: f64,
+    /// Its flight phase: others form their lattice with `flying` UAVs only.
+    pub phase: FlightPhase,
 }
 
 /// The measured state of one robot, from its driver or the simbridge.
@@ -117,6 +195,16 @@ pub struct RobotState {
     pub yaw_rad: f64,
     /// Measured yaw rate, radians per second.
     pub yaw_rate_rad_s: f64,
+    /// Battery charge as a fraction of full, in `[0, 1]`; `None` when the
+    /// driver cannot tell.
+    pub battery: Option<f64>,
+    /// Link quality to the robot, in `[0, 1]` (the Crazyflie radio's link
+    /// quality, 1 for a wired or simulated robot); `None` when unknown.
+    pub link: Option<f64>,
+    /// The position estimate has settled (the Crazyflie's Kalman variance
+    /// is small, the motion-capture body is tracked). An agent does not
+    /// take off on an unsettled estimate.
+    pub settled: bool,
 }
 
 /// The setpoint of a [`RobotCmd`].
@@ -328,6 +416,68 @@ pub struct Telemetry {
     /// (the last rows sum the senders past the bound per reason).
     #[serde(deserialize_with = "bounded::drops")]
     pub drops: Vec<DropCount>,
+    /// The flight phase after this step.
+    pub phase: FlightPhase,
+    /// The robot's battery fraction, `[0, 1]`, as its last state said.
+    pub battery: Option<f64>,
+    /// The robot's link quality, `[0, 1]`, as its last state said.
+    pub link: Option<f64>,
+    /// Why it could not take off now, sorted, each reason once; empty:
+    /// ready.
+    #[serde(deserialize_with = "bounded::not_ready")]
+    pub not_ready: Vec<NotReady>,
+}
+
+/// What the mission station tells robots to do with their flight.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum FlightOrder {
+    /// Climb vertically to `height_m` (world z, metres), then fly.
+    Takeoff {
+        /// The take-off height, metres, `> 0`.
+        height_m: f64,
+    },
+    /// Descend vertically to the floor and stop.
+    Land,
+    /// Keep the current position.
+    Hold,
+    /// Leave `holding` for the phase held from.
+    Resume,
+}
+
+impl FlightOrder {
+    /// `takeoff`, `land`, `hold` or `resume`.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            FlightOrder::Takeoff { .. } => "takeoff",
+            FlightOrder::Land => "land",
+            FlightOrder::Hold => "hold",
+            FlightOrder::Resume => "resume",
+        }
+    }
+}
+
+/// A flight order from the mission station. Key: `flight`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Flight {
+    /// Sender, sequence, stamp.
+    pub header: Header,
+    /// What to do.
+    pub order: FlightOrder,
+    /// The robots it is for, ids strictly ascending, at most
+    /// [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS); empty: the whole
+    /// fleet.
+    #[serde(deserialize_with = "bounded::roster")]
+    pub ids: Vec<AgentId>,
+    /// Take off even when the agent is not ready (the station checked, or
+    /// the operator overrode it).
+    pub force: bool,
+}
+
+impl Flight {
+    /// Whether it is for `id`.
+    pub fn applies_to(&self, id: &str) -> bool {
+        self.ids.is_empty() || self.ids.iter().any(|i| i.as_str() == id)
+    }
 }
 
 /// Which assignment: its term and leader (the fencing epoch).
@@ -418,7 +568,14 @@ message!(RobotState, |m, path| {
     position(&m.q, &path.field("q"))?;
     velocity(&m.p, &path.field("p"))?;
     finite(m.yaw_rad, &path.field("yaw_rad"))?;
-    finite(m.yaw_rate_rad_s, &path.field("yaw_rate_rad_s"))
+    finite(m.yaw_rate_rad_s, &path.field("yaw_rate_rad_s"))?;
+    if let Some(b) = m.battery {
+        fraction(b, &path.field("battery"))?;
+    }
+    if let Some(l) = m.link {
+        fraction(l, &path.field("link"))?;
+    }
+    Ok(())
 });
 
 message!(RobotCmd, |m, path| {
@@ -542,22 +699,18 @@ message!(Telemetry, |m, path| {
         limits::MAX_NEIGHBOURS,
         &path.field("neighbours"),
     )?;
-    max_len(m.drops.len(), limits::MAX_DROP_ROWS, &path.field("drops"))
-});
-
-message!(SimClock, |m, path| {
-    positive(m.dt_s, &path.field("dt_s"))?;
-    non_negative(m.t_s, &path.field("t_s"))?;
-    let roster = path.field("roster");
-    max_len(m.roster.len(), limits::MAX_NEIGHBOURS, &roster)?;
-    for (i, pair) in m.roster.windows(2).enumerate() {
-        if pair[1] == pair[0] {
-            return Err(roster.index(i + 1).error(Violation::Duplicate {
-                id: pair[1].as_str().to_owned(),
-            }));
-        }
-        if pair[1] < pair[0] {
-            return Err(roster.index(i + 1).error(Violation::NotSorted {
+    max_len(m.drops.len(), limits::MAX_DROP_ROWS, &path.field("drops"))?;
+    if let Some(b) = m.battery {
+        fraction(b, &path.field("battery"))?;
+    }
+    if let Some(l) = m.link {
+        fraction(l, &path.field("link"))?;
+    }
+    let reasons = path.field("not_ready");
+    max_len(m.not_ready.len(), limits::MAX_NOT_READY, &reasons)?;
+    for (i, pair) in m.not_ready.windows(2).enumerate() {
+        if pair[1] <= pair[0] {
+            return Err(reasons.index(i + 1).error(Violation::NotSorted {
                 previous: pair[0].as_str().to_owned(),
                 id: pair[1].as_str().to_owned(),
             }));
@@ -565,3 +718,41 @@ message!(SimClock, |m, path| {
     }
     Ok(())
 });
+
+message!(Flight, |m, path| {
+    if let FlightOrder::Takeoff { height_m } = m.order {
+        length(
+            height_m,
+            &path.field("order").variant("Takeoff").field("height_m"),
+        )?;
+    }
+    let ids = path.field("ids");
+    max_len(m.ids.len(), limits::MAX_NEIGHBOURS, &ids)?;
+    sorted_ids(&m.ids, &ids)
+});
+
+message!(SimClock, |m, path| {
+    positive(m.dt_s, &path.field("dt_s"))?;
+    non_negative(m.t_s, &path.field("t_s"))?;
+    let roster = path.field("roster");
+    max_len(m.roster.len(), limits::MAX_NEIGHBOURS, &roster)?;
+    sorted_ids(&m.roster, &roster)
+});
+
+/// Ids strictly ascending: no repeat, no disorder.
+fn sorted_ids(ids: &[AgentId], path: &Path<'_>) -> Check {
+    for (i, pair) in ids.windows(2).enumerate() {
+        if pair[1] == pair[0] {
+            return Err(path.index(i + 1).error(Violation::Duplicate {
+                id: pair[1].as_str().to_owned(),
+            }));
+        }
+        if pair[1] < pair[0] {
+            return Err(path.index(i + 1).error(Violation::NotSorted {
+                previous: pair[0].as_str().to_owned(),
+                id: pair[1].as_str().to_owned(),
+            }));
+        }
+    }
+    Ok(())
+}

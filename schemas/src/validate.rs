@@ -162,6 +162,12 @@ pub enum Violation {
         /// Its unit (`m`, `m/s`).
         unit: &'static str,
     },
+    /// A fraction (a battery level, a link quality) outside `[0, 1]`.
+    #[error("must be a fraction in [0, 1], got {value}")]
+    NotFraction {
+        /// The value.
+        value: f64,
+    },
     /// A direction too short to have one.
     #[error("a direction of norm {norm:e} is too short (at least {min:e})")]
     TooShort {
@@ -178,7 +184,9 @@ impl Violation {
     pub fn is_implausible(&self) -> bool {
         matches!(
             self,
-            Violation::OutOfBounds { .. } | Violation::TooShort { .. }
+            Violation::OutOfBounds { .. }
+                | Violation::TooShort { .. }
+                | Violation::NotFraction { .. }
         )
     }
 }
@@ -283,6 +291,15 @@ pub(crate) fn direction(value: &[f64; 3], path: &Path<'_>) -> Check {
     let min = crate::limits::MIN_DIRECTION_NORM;
     if norm < min {
         return Err(path.error(Violation::TooShort { norm, min }));
+    }
+    Ok(())
+}
+
+/// A fraction (battery, link quality): finite, in `[0, 1]`.
+pub(crate) fn fraction(value: f64, path: &Path<'_>) -> Check {
+    finite(value, path)?;
+    if !(0.0..=1.0).contains(&value) {
+        return Err(path.error(Violation::NotFraction { value }));
     }
     Ok(())
 }

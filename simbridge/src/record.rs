@@ -185,6 +185,29 @@ pub enum EventKind {
         /// The agent.
         id: String,
     },
+    /// A robot's flight phase changed (DESIGN §10).
+    Phase {
+        /// The robot.
+        id: String,
+        /// The phase before.
+        from: flockmesh_schemas::FlightPhase,
+        /// The phase now.
+        phase: flockmesh_schemas::FlightPhase,
+    },
+    /// A simulated battery fell below `[battery] low_fraction`.
+    BatteryLow {
+        /// The robot.
+        id: String,
+        /// Its fraction now.
+        fraction: f64,
+    },
+    /// The `[[mission]]` schedule gave a command.
+    Mission {
+        /// `takeoff`, `land`, `hold`, `resume`, `goal`, `estop`, `clear`.
+        command: String,
+        /// The robots it is for (empty: the fleet, or not a flight order).
+        ids: Vec<String>,
+    },
     /// The safety filter found no command meeting every constraint and
     /// braked the robot (the first tick of each such episode).
     SafetyInfeasible {

@@ -479,6 +479,9 @@ mod failsafe {
                     p: [0.0; 3],
                     yaw_rad: 0.0,
                     yaw_rate_rad_s: 0.0,
+                    battery: None,
+                    link: None,
+                    settled: true,
                 };
                 if let Ok(bytes) = encode(&state) {
                     let _ = robot_session.put(state_key.as_str(), bytes).wait();

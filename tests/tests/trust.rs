@@ -146,6 +146,7 @@ fn attack(session: &zenoh::Session, done: &Arc<AtomicBool>) {
             q: [8.42, 0.0, 1.0],
             p: [0.0; 3],
             yaw_rad: 0.0,
+            phase: flockmesh_schemas::FlightPhase::Flying,
         };
         put(session, k.pose(&id("uav2")), encode(&capture).unwrap());
         // 2. uav1's robot state, from someone other than its robot.
@@ -156,6 +157,9 @@ fn attack(session: &zenoh::Session, done: &Arc<AtomicBool>) {
             p: [0.0; 3],
             yaw_rad: 0.0,
             yaw_rate_rad_s: 0.0,
+            battery: None,
+            link: None,
+            settled: true,
         };
         put(session, k.robot_state(&id("uav1")), encode(&state).unwrap());
         // 3. A command for uav1 at 3.2 m/s, from someone other than its agent.
@@ -177,6 +181,7 @@ fn attack(session: &zenoh::Session, done: &Arc<AtomicBool>) {
             q: [0.3, 2.2, 1.0],
             p: [0.0; 3],
             yaw_rad: 0.0,
+            phase: flockmesh_schemas::FlightPhase::Flying,
         };
         put(session, k.pose(&id("intruder")), encode(&stranger).unwrap());
         // 5. Finite but absurd: a goal at 1e160 m and a wall normal of
@@ -194,6 +199,7 @@ fn attack(session: &zenoh::Session, done: &Arc<AtomicBool>) {
                     q: [500.0 + f64::from(i % 70), 500.0 + f64::from(i / 70), 1.0],
                     p: [0.0; 3],
                     yaw_rad: 0.0,
+                    phase: flockmesh_schemas::FlightPhase::Flying,
                 };
                 put(
                     session,
@@ -447,6 +453,7 @@ fn a_spoofed_clock_does_not_move_a_lockstep_run() {
                 q: [0.0, 0.0, 1.0],
                 p: [0.0; 3],
                 yaw_rad: 0.0,
+                phase: flockmesh_schemas::FlightPhase::Flying,
             };
             put(session, k.pose(&id("uav2")), encode(&pose).unwrap());
             std::thread::sleep(Duration::from_millis(20));

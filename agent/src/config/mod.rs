@@ -35,6 +35,9 @@
 //!                            # [coordinator.clustering] (rule, max_iterations, seed)
 //! [safety]                   # enabled, separation_m, vertical_factor, obstacle_margin_m,
 //!                            # margin_m, gain, lag_s, neighbour_speed_m_s (crate::safety)
+//! [flight]                   # ground_z_m, floor_z_m, climb_m_s, descend_m_s, gain, arrive_m,
+//!                            # touchdown_m, low_battery, min_link, deck_z_m, transit_z_m,
+//!                            # align_m, hold_radius_m (crate::flight)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -108,6 +111,8 @@ pub struct AgentConfig {
     pub coordinator: Option<CoordinatorConfig>,
     /// The safety filter's settings.
     pub safety: crate::safety::SafetyParams,
+    /// The flight phases' numbers (`[flight]`, crate::flight).
+    pub flight: crate::flight::FlightParams,
 }
 
 /// Why a configuration cannot be used.
@@ -369,6 +374,10 @@ impl AgentConfig {
         let limits = raw.limits.limits();
         limits.validate()?;
         let safety = raw.safety.resolve(kind, "safety")?;
+        let flight = raw.flight.clone();
+        flight
+            .validate("flight")
+            .map_err(|e| invalid(e.field, e.value, e.requirement))?;
         let ugv = match (kind, &raw.ugv) {
             (RobotKind::Ugv, None) => {
                 return Err(ConfigError::Missing {
@@ -468,6 +477,7 @@ impl AgentConfig {
             wheels,
             coordinator,
             safety,
+            flight,
         })
     }
 }

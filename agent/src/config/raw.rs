@@ -191,6 +191,9 @@ pub struct RawAgentConfig {
     /// law).
     #[serde(default)]
     pub safety: crate::safety::SafetyConfig,
+    /// The flight phases' numbers (every field defaults).
+    #[serde(default)]
+    pub flight: crate::flight::FlightParams,
 }
 
 /// Command-line overrides of file values (`None` = keep the file's).

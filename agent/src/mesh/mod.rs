@@ -201,6 +201,12 @@ impl<D: RobotDriver> Shell<D> {
                 "safety_infeasible: no command keeps every robot and obstacle apart; braking"
             ),
             Event::StepFailed(e) => warn!(%e, "control step failed: holding"),
+            Event::Phase { from, to, why } => {
+                info!(from = from.as_str(), to = to.as_str(), ?why, "flight phase")
+            }
+            Event::FlightRefused { order, reason } => {
+                warn!(order, %reason, "flight order refused")
+            }
         }
     }
 
@@ -214,6 +220,7 @@ impl<D: RobotDriver> Shell<D> {
             Reply::Goal(g) => (self.keys.goal(), encode(g)),
             Reply::Obstacles(o) => (self.keys.obstacles(), encode(o)),
             Reply::Assignment(a) => (self.keys.assignment(), encode(a)),
+            Reply::Flight(f) => (self.keys.flight(), encode(f)),
         };
         match bytes {
             Ok(bytes) => query
@@ -309,6 +316,7 @@ async fn run_inner(
         (Source::Goal, keys.goal()),
         (Source::Obstacles, keys.obstacles()),
         (Source::Estop, keys.estop()),
+        (Source::Flight, keys.flight()),
         (Source::Assignment, keys.assignment()),
         (Source::Clock, keys.sim_clock()),
     ] {
@@ -396,6 +404,7 @@ async fn run_inner(
         (Served::Pose, keys.pose(&id)),
         (Served::Goal, keys.goal()),
         (Served::Obstacles, keys.obstacles()),
+        (Served::Flight, keys.flight()),
     ];
     if node.coordinates() {
         served_keys.push((Served::Assignment, keys.assignment()));
@@ -557,6 +566,7 @@ async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, shell: &Shell<D>
     let mut gets = vec![
         (Source::Goal, keys.goal()),
         (Source::Obstacles, keys.obstacles()),
+        (Source::Flight, keys.flight()),
     ];
     // A UGV (re)starting mid-mission learns the current term and clusters
     // from the UGVs that follow them, before it could elect itself with a

@@ -108,6 +108,7 @@ mod tests {
             yaw_rad: 0.0,
             seq: tick,
             stamp: Stamp::Tick(tick),
+            phase: flockmesh_schemas::FlightPhase::Flying,
         }
     }
 

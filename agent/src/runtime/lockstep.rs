@@ -268,6 +268,7 @@ mod tests {
             yaw_rad: 0.0,
             seq: tick + 1,
             stamp: Stamp::Tick(tick),
+            phase: flockmesh_schemas::FlightPhase::Flying,
         }
     }
 

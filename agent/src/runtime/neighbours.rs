@@ -56,7 +56,7 @@
 use std::collections::BTreeMap;
 use std::time::Duration;
 
-use flockmesh_schemas::{Pose, Stamp};
+use flockmesh_schemas::{FlightPhase, Pose, Stamp};
 
 use super::{age, ConfigError};
 use crate::law::{Neighbour, Vec3};
@@ -174,6 +174,9 @@ pub struct PoseSample {
     /// The sender's stamp (kept for telemetry; not
     /// used for ordering or staleness).
     pub stamp: Stamp,
+    /// The sender's flight phase: only a flying UAV is a lattice
+    /// neighbour.
+    pub phase: FlightPhase,
 }
 
 impl From<&Pose> for PoseSample {
@@ -186,6 +189,7 @@ impl From<&Pose> for PoseSample {
             yaw_rad: pose.yaw_rad,
             seq: pose.header.seq,
             stamp: pose.header.stamp,
+            phase: pose.phase,
         }
     }
 }
@@ -558,6 +562,7 @@ mod tests {
             yaw_rad: 0.0,
             seq,
             stamp: Stamp::Tick(seq),
+            phase: flockmesh_schemas::FlightPhase::Flying,
         }
     }
 

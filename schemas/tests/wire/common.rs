@@ -4,8 +4,9 @@
 use flockmesh_schemas::limits;
 use flockmesh_schemas::{
     AgentId, Assignment, AssignmentRef, ClusterMsg, CmdMode, DropCount, DropReason, Estop,
-    FleetName, Goal, Header, Obstacle, ObstacleId, Obstacles, OrientationRef, Pose, RobotCmd,
-    RobotKind, RobotState, Setpoint, Shape, SimClock, Stamp, Telemetry, Waypoint,
+    FleetName, Flight, FlightOrder, FlightPhase, Goal, Header, NotReady, Obstacle, ObstacleId,
+    Obstacles, OrientationRef, Pose, RobotCmd, RobotKind, RobotState, Setpoint, Shape, SimClock,
+    Stamp, Telemetry, Waypoint,
 };
 use proptest::prelude::*;
 
@@ -27,6 +28,7 @@ pub fn pose() -> Pose {
         q: [1.0, -2.5, 0.75],
         p: [0.25, 0.0, -0.125],
         yaw_rad: 1.5,
+        phase: FlightPhase::Flying,
     }
 }
 
@@ -38,6 +40,9 @@ pub fn robot_state() -> RobotState {
         p: [-0.5, 0.5, 0.0],
         yaw_rad: -1.0,
         yaw_rate_rad_s: 0.125,
+        battery: Some(0.75),
+        link: None,
+        settled: true,
     }
 }
 
@@ -141,6 +146,15 @@ pub fn estop() -> Estop {
     }
 }
 
+pub fn flight() -> Flight {
+    Flight {
+        header: header("station", 6, Stamp::UnixNanos(1_700_000_000_000_000_000)),
+        order: FlightOrder::Takeoff { height_m: 1.0 },
+        ids: vec![id("uav-1"), id("uav-2")],
+        force: false,
+    }
+}
+
 pub fn telemetry() -> Telemetry {
     Telemetry {
         header: header("uav-1", 44, Stamp::Tick(7)),
@@ -175,6 +189,10 @@ pub fn telemetry() -> Telemetry {
                 count: 1,
             },
         ],
+        phase: FlightPhase::Flying,
+        battery: Some(0.5),
+        link: Some(1.0),
+        not_ready: vec![NotReady::BatteryLow],
     }
 }
 
@@ -253,20 +271,35 @@ pub fn pose_s() -> impl Strategy<Value = Pose> {
         q,
         p,
         yaw_rad,
+        phase: FlightPhase::TakingOff,
     })
 }
 
 pub fn robot_state_s() -> impl Strategy<Value = RobotState> {
-    (header_s(), kind(), vec3(), vec3(), finite(), finite()).prop_map(
-        |(header, kind, q, p, yaw_rad, yaw_rate_rad_s)| RobotState {
-            header,
-            kind,
-            q,
-            p,
-            yaw_rad,
-            yaw_rate_rad_s,
-        },
+    (
+        header_s(),
+        kind(),
+        vec3(),
+        vec3(),
+        finite(),
+        finite(),
+        proptest::option::of(0.0..=1.0f64),
+        proptest::option::of(0.0..=1.0f64),
+        any::<bool>(),
     )
+        .prop_map(
+            |(header, kind, q, p, yaw_rad, yaw_rate_rad_s, battery, link, settled)| RobotState {
+                header,
+                kind,
+                q,
+                p,
+                yaw_rad,
+                yaw_rate_rad_s,
+                battery,
+                link,
+                settled,
+            },
+        )
 }
 
 pub fn setpoint() -> impl Strategy<Value = Setpoint> {
@@ -444,9 +477,29 @@ pub fn telemetry_s() -> impl Strategy<Value = Telemetry> {
                             count,
                         })
                         .collect(),
+                    phase: FlightPhase::Landing,
+                    battery: Some(0.5),
+                    link: None,
+                    not_ready: vec![NotReady::NotSettled, NotReady::LinkPoor],
                 }
             },
         )
+}
+
+pub fn flight_s() -> impl Strategy<Value = Flight> {
+    let ids = proptest::collection::btree_set(agent_id(), 0..8);
+    let order = prop_oneof![
+        (1e-3..100.0f64).prop_map(|height_m| FlightOrder::Takeoff { height_m }),
+        Just(FlightOrder::Land),
+        Just(FlightOrder::Hold),
+        Just(FlightOrder::Resume),
+    ];
+    (header_s(), order, ids, any::<bool>()).prop_map(|(header, order, ids, force)| Flight {
+        header,
+        order,
+        ids: ids.into_iter().collect(),
+        force,
+    })
 }
 
 pub fn sim_clock_s() -> impl Strategy<Value = SimClock> {

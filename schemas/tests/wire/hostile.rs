@@ -4,8 +4,8 @@
 //! bytes) and postcard must read the same value from it.
 
 use flockmesh_schemas::{
-    decode, encode, Assignment, DecodeErrorKind, Estop, Goal, Message, Obstacles, Pose, RobotCmd,
-    RobotState, SimClock, Telemetry,
+    decode, encode, Assignment, DecodeErrorKind, Estop, Flight, Goal, Message, Obstacles, Pose,
+    RobotCmd, RobotState, SimClock, Telemetry,
 };
 use proptest::prelude::*;
 
@@ -51,6 +51,7 @@ fn probe_all(bytes: &[u8]) -> usize {
         probe::<Obstacles>(bytes),
         probe::<Assignment>(bytes),
         probe::<Estop>(bytes),
+        probe::<Flight>(bytes),
         probe::<Telemetry>(bytes),
         probe::<SimClock>(bytes),
     ]
@@ -69,6 +70,7 @@ fn goldens() -> Vec<(&'static str, Vec<u8>)> {
         ("Obstacles", encode(&common::obstacles()).unwrap()),
         ("Assignment", encode(&common::assignment()).unwrap()),
         ("Estop", encode(&common::estop()).unwrap()),
+        ("Flight", encode(&common::flight()).unwrap()),
         ("Telemetry", encode(&common::telemetry()).unwrap()),
         ("SimClock", encode(&common::sim_clock()).unwrap()),
     ]
@@ -87,6 +89,7 @@ fn decode_as(name: &str, bytes: &[u8]) -> Result<(), DecodeErrorKind> {
         "Obstacles" => d::<Obstacles>(bytes),
         "Assignment" => d::<Assignment>(bytes),
         "Estop" => d::<Estop>(bytes),
+        "Flight" => d::<Flight>(bytes),
         "Telemetry" => d::<Telemetry>(bytes),
         "SimClock" => d::<SimClock>(bytes),
         other => panic!("unknown type {other}"),

@@ -24,6 +24,8 @@ fn topics(id: &AgentId, ob: &ObstacleId) -> Vec<Topic> {
         Topic::Candidate { id: id.clone() },
         Topic::Assignment,
         Topic::Estop,
+        Topic::Flight,
+        Topic::Mocap { id: id.clone() },
         Topic::Telemetry { id: id.clone() },
         Topic::SimClock,
         Topic::Alive { id: id.clone() },
@@ -53,6 +55,7 @@ fn wildcards(keys: &Keys) -> Vec<Wildcard> {
             matches!(t, Topic::Telemetry { .. })
         }),
         (keys.all_alive(), |t| matches!(t, Topic::Alive { .. })),
+        (keys.all_mocap(), |t| matches!(t, Topic::Mocap { .. })),
         (keys.fleet_wildcard(), |_| true),
     ]
 }
@@ -69,6 +72,8 @@ fn named(keys: &Keys, t: &Topic) -> String {
         Topic::Candidate { id } => keys.candidate(id),
         Topic::Assignment => keys.assignment(),
         Topic::Estop => keys.estop(),
+        Topic::Flight => keys.flight(),
+        Topic::Mocap { id } => keys.mocap(id),
         Topic::Telemetry { id } => keys.telemetry(id),
         Topic::SimClock => keys.sim_clock(),
         Topic::Alive { id } => keys.alive(id),
@@ -154,9 +159,9 @@ fn ids_that_look_like_key_syntax_cannot_be_built() {
     }
     // What Zenoh thinks of them, for the record: several are valid key
     // expressions with another meaning (wildcards, extra chunks).
-    assert!(keyexpr::new("flockmesh/v4/f/pose/*").is_ok());
-    assert!(keyexpr::new("flockmesh/v4/f/pose/a/b").is_ok());
-    assert!(keyexpr::new("flockmesh/v4/f/pose/a?b").is_err());
+    assert!(keyexpr::new("flockmesh/v5/f/pose/*").is_ok());
+    assert!(keyexpr::new("flockmesh/v5/f/pose/a/b").is_ok());
+    assert!(keyexpr::new("flockmesh/v5/f/pose/a?b").is_err());
 }
 
 #[test]
@@ -166,11 +171,11 @@ fn the_fleet_wildcard_covers_the_whole_fleet_and_nothing_else() {
     let all = ke(&wild);
     assert!(all.includes(ke(&keys.all_poses())));
     assert!(all.includes(ke(&keys.all_robot_states())));
-    assert!(!all.intersects(ke("flockmesh/v4/lund2/goal")));
+    assert!(!all.intersects(ke("flockmesh/v5/lund2/goal")));
     assert!(!all.intersects(ke("flockmesh/v1/lund/goal")));
     // Zenoh's `**` also matches zero chunks, so the bare prefix is covered;
     // no topic is published there.
-    assert!(all.includes(ke("flockmesh/v4/lund")));
+    assert!(all.includes(ke("flockmesh/v5/lund")));
 }
 
 #[test]

@@ -46,6 +46,9 @@ proptest! {
     fn estop(m in common::estop_s()) { round_trip(&m)?; }
 
     #[test]
+    fn flight(m in common::flight_s()) { round_trip(&m)?; }
+
+    #[test]
     fn telemetry(m in common::telemetry_s()) { round_trip(&m)?; }
 
     #[test]

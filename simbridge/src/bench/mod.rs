@@ -230,6 +230,7 @@ async fn latency(samples: usize) -> Result<Latency> {
             q: [0.1 * i as f64, 0.0, 1.0],
             p: [0.0; 3],
             yaw_rad: 0.0,
+            phase: flockmesh_schemas::FlightPhase::Flying,
         };
         pose_pub
             .put(encode(&pose)?)
@@ -342,6 +343,7 @@ async fn fan_in(sizes: &[usize], spacing: f64, cell_m: f64) -> Result<FanIn> {
                     q: *q,
                     p: [0.0; 3],
                     yaw_rad: 0.0,
+                    phase: flockmesh_schemas::FlightPhase::Flying,
                 };
                 pubs.push((
                     session

@@ -153,6 +153,7 @@ pub fn render(
             _ => None,
         },
         safety: scenario.safety(agent.kind).to_config(),
+        flight: scenario.flight().clone(),
     };
     toml::to_string(&file)
 }

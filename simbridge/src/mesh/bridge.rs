@@ -155,6 +155,9 @@ impl<'a> Bridge<'a> {
                 p: arr(&p),
                 yaw_rad: plan.yaw_rad[i],
                 yaw_rate_rad_s: 0.0,
+                battery: plan.battery[i],
+                link: None,
+                settled: true,
             };
             self.put(self.keys.robot_state(&self.ids[i]), &msg).await?;
         }

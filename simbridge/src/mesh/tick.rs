@@ -125,6 +125,7 @@ pub(super) fn output_of(
         }
     };
     let world_velocity = clamp_speed(world_velocity, max_speed);
+    let stopped = cmd.mode == flockmesh_schemas::CmdMode::Stop;
     match telemetry {
         Some(t) => AgentOutput {
             terms: terms_of(t),
@@ -133,9 +134,12 @@ pub(super) fn output_of(
             neighbours: t.neighbours.iter().map(|n| n.as_str().into()).collect(),
             safe: Vec3::from(t.safe),
             infeasible: t.safety_infeasible,
+            stopped,
+            phase: Some(t.phase),
         },
         None => AgentOutput {
             world_velocity,
+            stopped,
             ..AgentOutput::hold()
         },
     }

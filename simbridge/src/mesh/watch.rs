@@ -87,6 +87,10 @@ mod tests {
                 term,
                 leader: AgentId::new(l).unwrap(),
             }),
+            phase: flockmesh_schemas::FlightPhase::Flying,
+            battery: None,
+            link: None,
+            not_ready: Vec::new(),
         }
     }
 

@@ -148,6 +148,9 @@ pub struct Scenario {
     models: ModelsSpec,
     expect: ExpectSpec,
     faults: Vec<FaultSpec>,
+    flight: flockmesh_agent::flight::FlightParams,
+    battery: Option<BatterySpec>,
+    mission: Vec<MissionSpec>,
 }
 
 /// What a `[[faults]]` entry does (mesh runs only).
@@ -382,6 +385,21 @@ impl Scenario {
     /// ignore them).
     pub fn faults(&self) -> &[FaultSpec] {
         &self.faults
+    }
+
+    /// `[flight]` (with `[battery] low_fraction` as its `low_battery`).
+    pub fn flight(&self) -> &flockmesh_agent::flight::FlightParams {
+        &self.flight
+    }
+
+    /// `[battery]`.
+    pub fn battery(&self) -> Option<&BatterySpec> {
+        self.battery.as_ref()
+    }
+
+    /// `[[mission]]`, in tick order.
+    pub fn mission(&self) -> &[MissionSpec] {
+        &self.mission
     }
 
     /// `[expect]`.

@@ -53,6 +53,65 @@ pub struct RawScenario {
     /// `[safety]`: the safety filter (on by default).
     #[serde(default)]
     pub safety: SafetyConfig,
+    /// `[flight]`: the flight phases' numbers (every field defaults).
+    #[serde(default)]
+    pub flight: flockmesh_agent::flight::FlightParams,
+    /// `[battery]`: a simulated battery per UAV; absent = no battery.
+    pub battery: Option<RawBattery>,
+    /// `[[mission]]`: the mission station's schedule.
+    #[serde(default)]
+    pub mission: Vec<RawMission>,
+}
+
+/// `[battery]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawBattery {
+    /// Seconds of flight from full to empty (motors on).
+    pub uav_endurance_s: f64,
+    /// Below this fraction a UAV will not take off and a flying one goes
+    /// to land on a UGV (it sets `[flight] low_battery`).
+    pub low_fraction: Option<f64>,
+}
+
+/// One `[[mission]]` entry.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawMission {
+    /// When (s).
+    pub at_s: f64,
+    /// `takeoff`, `land`, `hold`, `resume`, `goal`, `estop` or `clear`.
+    pub command: RawMissionCommand,
+    /// takeoff: the height (m).
+    pub height_m: Option<f64>,
+    /// goal: the position (m).
+    pub q: Option<[f64; 3]>,
+    /// goal: the flocking velocity (m/s).
+    pub p: Option<[f64; 3]>,
+    /// takeoff, land, hold, resume: the robots (absent: the fleet).
+    pub ids: Option<Vec<String>>,
+    /// takeoff: even when not ready.
+    pub force: Option<bool>,
+}
+
+/// `mission[].command`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RawMissionCommand {
+    /// Take off.
+    Takeoff,
+    /// Land.
+    Land,
+    /// Hold.
+    Hold,
+    /// Resume.
+    Resume,
+    /// A new goal.
+    Goal,
+    /// Emergency stop.
+    Estop,
+    /// Release the stop.
+    Clear,
 }
 
 /// One `[[faults]]` entry.
@@ -198,6 +257,8 @@ pub struct RawAgent {
     pub p: Option<[f64; 3]>,
     /// Initial yaw (degrees).
     pub yaw_deg: Option<f64>,
+    /// `[battery]`: the starting battery fraction (default 1).
+    pub battery: Option<f64>,
 }
 
 /// `[goal]`.

@@ -31,6 +31,62 @@ pub struct AgentSpec {
     pub yaw_rad: f64,
     /// Initial yaw as written (degrees).
     pub yaw_deg: f64,
+    /// `[battery]`: the starting battery fraction (UAVs; `None` without
+    /// `[battery]`, and for UGVs).
+    pub battery: Option<f64>,
+}
+
+/// `[battery]`, validated.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct BatterySpec {
+    /// Seconds of flight from full to empty.
+    pub uav_endurance_s: f64,
+    /// The low fraction (also `[flight] low_battery`).
+    pub low_fraction: f64,
+}
+
+/// What a `[[mission]]` entry does.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[serde(tag = "command", rename_all = "lowercase")]
+pub enum MissionAction {
+    /// A flight order (takeoff, land, hold, resume).
+    Flight {
+        /// The order.
+        #[serde(skip)]
+        order: flockmesh_schemas::FlightOrder,
+        /// Its name.
+        name: &'static str,
+        /// takeoff: the height (m).
+        #[serde(skip_serializing_if = "Option::is_none")]
+        height_m: Option<f64>,
+        /// The robots, sorted (empty: the fleet).
+        ids: Vec<String>,
+        /// takeoff: even when not ready.
+        force: bool,
+    },
+    /// A new goal.
+    Goal {
+        /// Position (m).
+        q: [f64; 3],
+        /// Flocking velocity (m/s).
+        p: [f64; 3],
+    },
+    /// Emergency stop.
+    Estop,
+    /// Release the stop.
+    Clear,
+}
+
+/// One validated `[[mission]]` entry.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MissionSpec {
+    /// When (s), as written.
+    pub at_s: f64,
+    /// The tick it takes effect at (first tick at or after `at_s`).
+    pub tick: u64,
+    /// What it does.
+    #[serde(flatten)]
+    pub action: MissionAction,
 }
 
 /// The UAV formation.

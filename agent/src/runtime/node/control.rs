@@ -2,13 +2,17 @@
 //! built from it, the failsafe's decision, then Telemetry and RobotCmd.
 
 use flockmesh_coordinator::service::Coord;
-use flockmesh_schemas::{AgentId, Header, Obstacles, RobotState, Shape, Stamp, Telemetry};
+use flockmesh_schemas::{
+    AgentId, FlightPhase, Header, NotReady, Obstacles, RobotState, Shape, Stamp, Telemetry,
+};
 use std::time::Duration;
 
 use super::{Event, Node, Now, Output};
 use crate::coupling;
+use crate::flight::{Guidance, Outcome, Surroundings};
 use crate::law::{self, Neighbour, Vec3};
 use crate::runtime::command::to_robot_cmd;
+use crate::runtime::failsafe::Mode;
 use crate::runtime::neighbours::PoseSample;
 use crate::safety::{Other, SafetyReport, SafetyView};
 use crate::step::{RobotKind, StepInput, StepOutput};
@@ -118,11 +122,19 @@ impl Node {
         }
         let d = self.supervisor.tick(self.control_clock(now));
         self.mode_decision(d);
+        let not_ready = self.not_ready(d.mode);
+        self.apply_orders(&not_ready);
+        let guidance = self.guidance(heard);
         let output = match self.own.clone() {
-            Some(state) => self.step_on(&state, dt, heard),
+            Some(state) => self.step_on(&state, dt, heard, guidance),
             None => None,
         };
-        let values = to_robot_cmd(d.mode, self.config.kind, output.as_ref());
+        // On the floor or a deck the motors are off.
+        let mode = match (guidance, d.mode) {
+            (Guidance::Idle, Mode::Track) => Mode::Stop,
+            (_, m) => m,
+        };
+        let values = to_robot_cmd(mode, self.config.kind, output.as_ref());
         self.report.steps += 1;
         self.seq_telemetry += 1;
         let (terms, u, neighbours, safety) = match &output {
@@ -162,14 +174,117 @@ impl Node {
             dropped_samples: self.drops.total(),
             assignment: self.coord.as_ref().and_then(Coord::applied_ref),
             drops: self.drops.rows(),
+            phase: self.phase(),
+            battery: self.own.as_ref().and_then(|s| s.battery),
+            link: self.own.as_ref().and_then(|s| s.link),
+            not_ready,
         };
         self.out.push(Output::Telemetry(Box::new(telemetry)));
         self.command(tick, &values, stamp);
         tracing::trace!(tick, mode = ?values.mode, "step");
     }
 
+    /// Why this robot could not take off now, in failsafe mode `mode`.
+    fn not_ready(&self, mode: Mode) -> Vec<NotReady> {
+        let state = self.own.as_ref();
+        let fresh = state.is_some() && !matches!(mode, Mode::Hold | Mode::Stop);
+        match &self.flight {
+            Some(f) => f.not_ready(
+                fresh,
+                state.is_some_and(|s| s.settled),
+                state.and_then(|s| s.battery),
+                state.and_then(|s| s.link),
+            ),
+            None => vec![NotReady::NoState],
+        }
+    }
+
+    /// Applies the orders received since the last step, in order, on the
+    /// own state of this step.
+    fn apply_orders(&mut self, not_ready: &[NotReady]) {
+        let orders = std::mem::take(&mut self.orders);
+        let (Some(state), Some(flight)) = (self.own.as_ref(), self.flight.as_mut()) else {
+            // No state yet: nothing to take off from; the orders wait.
+            self.orders = orders;
+            return;
+        };
+        let q = Vec3::from(state.q);
+        let z_range = self
+            .config
+            .limits
+            .geofence
+            .as_ref()
+            .map(|f| (f.min.z, f.max.z));
+        let mut events = Vec::new();
+        for order in orders {
+            let outcome = flight.order(&order.order, order.force, q, not_ready, z_range);
+            self.last_order = Some(order.header.clone());
+            match outcome {
+                Outcome::Changed(c) => events.push(Event::Phase {
+                    from: c.from,
+                    to: c.to,
+                    why: c.why,
+                }),
+                Outcome::Ignored => {
+                    tracing::debug!(order = order.order.as_str(), phase = ?flight.phase(), "flight order does not apply")
+                }
+                Outcome::Refused(r) => events.push(Event::FlightRefused {
+                    order: order.order.as_str(),
+                    reason: r.to_string(),
+                }),
+            }
+        }
+        for e in events {
+            self.event(e);
+        }
+    }
+
+    /// The flight phase's guidance for this step (the law, a guided
+    /// velocity, or idle), from the own state and what it hears.
+    fn guidance(&mut self, heard: &Heard) -> Guidance {
+        let (Some(state), Some(flight)) = (self.own.as_ref(), self.flight.as_mut()) else {
+            return Guidance::Law;
+        };
+        let ugvs: Vec<(&str, Vec3)> = heard
+            .others
+            .iter()
+            .filter(|(_, s)| s.kind == RobotKind::Ugv)
+            .map(|(id, s)| (id.as_str(), s.q))
+            .collect();
+        let uavs: Vec<(Vec3, FlightPhase)> = heard
+            .others
+            .iter()
+            .filter(|(_, s)| s.kind == RobotKind::Uav)
+            .map(|(_, s)| (s.q, s.phase))
+            .collect();
+        let (guidance, change) = flight.step(&Surroundings {
+            q: Vec3::from(state.q),
+            battery: state.battery,
+            ugvs: &ugvs,
+            uavs: &uavs,
+        });
+        if let Some(c) = change {
+            self.event(Event::Phase {
+                from: c.from,
+                to: c.to,
+                why: c.why,
+            });
+        }
+        guidance
+    }
+
     /// The law's inputs from the own state and the heard poses.
-    fn step_on(&mut self, state: &RobotState, dt: f64, heard: &Heard) -> Option<StepOutput> {
+    fn step_on(
+        &mut self,
+        state: &RobotState,
+        dt: f64,
+        heard: &Heard,
+        guidance: Guidance,
+    ) -> Option<StepOutput> {
+        if guidance == Guidance::Idle {
+            self.controller.idle();
+            return None;
+        }
         let others = &heard.others;
         // The safety filter's robots: every robot of this kind we hear,
         // and those lost but not yet gone.
@@ -218,6 +333,30 @@ impl Node {
             q_r: Vec3::from(g.q_r),
             p_r: Vec3::from(g.p_r),
         });
+        if let Guidance::Velocity(v) = guidance {
+            let input = StepInput {
+                id: self.config.id.as_str(),
+                q,
+                p,
+                yaw_rad: state.yaw_rad,
+                neighbours: &[],
+                obstacles: &obstacles,
+                goal: None,
+                orientation: None,
+                safety: SafetyView {
+                    others: &safety_others,
+                    obstacles: Some(&real_obstacles),
+                    obstacle_velocities: &velocities,
+                },
+            };
+            return match self.controller.guided(&input, v, dt) {
+                Ok(out) => Some(out),
+                Err(e) => {
+                    self.step_failed(e.to_string());
+                    None
+                }
+            };
+        }
         let result = match (self.config.kind, &self.config.ugv) {
             (RobotKind::Ugv, Some(coupling_cfg)) => {
                 let me = self.config.id.as_str();
@@ -270,6 +409,7 @@ impl Node {
                     .iter()
                     .filter(|(id, s)| {
                         s.kind == RobotKind::Uav
+                            && s.phase == FlightPhase::Flying
                             && (s.q - q).norm() < r
                             && formation.includes(id.as_str())
                     })

@@ -3,7 +3,9 @@
 
 use std::time::Duration;
 
-use flockmesh_schemas::{Assignment, Goal, Obstacles, Pose, RobotCmd, Telemetry};
+use flockmesh_schemas::{
+    Assignment, Flight, FlightPhase, Goal, Obstacles, Pose, RobotCmd, Telemetry,
+};
 
 use super::CoordEvent;
 use crate::runtime::failsafe::Transition;
@@ -36,6 +38,8 @@ pub enum Source {
     Assignment,
     /// `sim/clock`.
     Clock,
+    /// `flight`: the mission station's flight orders.
+    Flight,
 }
 
 /// What the shell hands the node.
@@ -74,6 +78,8 @@ pub enum Served {
     Obstacles,
     /// `coord/assignment`: the assignment this UGV follows.
     Assignment,
+    /// `flight`: the last fleet-wide flight order (late joiners).
+    Flight,
 }
 
 /// An answer to a query (the shell replies on the message's key).
@@ -87,6 +93,8 @@ pub enum Reply {
     Obstacles(Obstacles),
     /// The assignment this UGV follows.
     Assignment(Assignment),
+    /// The last fleet-wide flight order this agent took.
+    Flight(Flight),
 }
 
 /// What the shell must do, in order.
@@ -131,6 +139,23 @@ pub enum Event {
     },
     /// The coordinator service's news.
     Coord(CoordEvent),
+    /// The flight phase changed.
+    Phase {
+        /// Before.
+        from: FlightPhase,
+        /// Now.
+        to: FlightPhase,
+        /// Why.
+        why: crate::flight::Why,
+    },
+    /// A flight order was refused (not ready and not forced, or a height
+    /// outside the geofence).
+    FlightRefused {
+        /// The order (`takeoff`).
+        order: &'static str,
+        /// Why.
+        reason: String,
+    },
     /// Lockstep: the pending tick has waited `lockstep_timeout` (again).
     LockstepWaiting {
         /// The tick.

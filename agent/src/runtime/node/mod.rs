@@ -26,12 +26,13 @@ use std::time::Duration;
 
 use flockmesh_coordinator::service::Coord;
 use flockmesh_schemas::{
-    Assignment, DropReason, Estop, Goal, Header, Obstacles, Pose, RobotCmd, RobotState, SimClock,
-    Stamp,
+    Assignment, DropReason, Estop, Flight as FlightMsg, Goal, Header, Obstacles, Pose, RobotCmd,
+    RobotState, SimClock, Stamp,
 };
 use tracing::debug;
 
 use crate::config::{AgentConfig, Timing};
+use crate::flight::Flight;
 use crate::law::Vec3;
 use crate::runtime::command::{to_robot_cmd, CmdValues};
 use crate::runtime::drops::Drops;
@@ -76,6 +77,16 @@ pub struct Node {
     /// `receive_delay_ms`: what other robots say, held before it is seen.
     delay: DelayLine<Input>,
     own: Option<RobotState>,
+    /// The flight phases, from the first own state on (where the robot
+    /// starts decides whether it is on the ground).
+    flight: Option<Flight>,
+    /// Orders received, applied at the next control step (so lockstep
+    /// and pure apply them at the same tick, on the same state).
+    orders: Vec<FlightMsg>,
+    /// The newest order taken (orders older are ignored) and the newest
+    /// fleet-wide one (what a late joiner is told).
+    last_order: Option<Header>,
+    fleet_order: Option<FlightMsg>,
     goal: Option<Goal>,
     obstacles: Option<Obstacles>,
     /// UGVs: the embedded coordinator (election, clustering, fencing).
@@ -140,6 +151,10 @@ impl Node {
                 &id,
             ),
             own: None,
+            flight: None,
+            orders: Vec::new(),
+            last_order: None,
+            fleet_order: None,
             goal: None,
             obstacles: None,
             coord: config
@@ -250,6 +265,7 @@ impl Node {
                     }
                 }
             }
+            Source::Flight => self.flight_order(key, bytes),
             _ => {}
         }
         std::mem::take(&mut self.out)
@@ -301,6 +317,7 @@ impl Node {
                 .cloned()
                 .map(Reply::Assignment),
             Served::Goal => self.goal.clone().map(Reply::Goal),
+            Served::Flight => self.fleet_order.clone().map(Reply::Flight),
             Served::Obstacles => self.obstacles.clone().map(Reply::Obstacles),
             Served::Pose => {
                 let pose = self.last_pose.as_ref()?;
@@ -397,8 +414,16 @@ impl Node {
                         self.mode_decision(d);
                     }
                 }
+                if self.flight.is_none() {
+                    self.flight = Some(Flight::new(
+                        self.config.kind,
+                        self.config.flight.clone(),
+                        Vec3::from(state.q),
+                    ));
+                }
                 self.own = Some(state);
             }
+            Source::Flight => self.flight_order(key, bytes),
             Source::Goal => {
                 if let Some(g) = self.decode::<Goal>(key, bytes) {
                     self.goal = Some(g);
@@ -450,6 +475,40 @@ impl Node {
         }
     }
 
+    /// The flight phase (before the first own state: as the robot would
+    /// start, on the ground for a UAV).
+    pub fn phase(&self) -> flockmesh_schemas::FlightPhase {
+        self.flight.as_ref().map_or(
+            match self.config.kind {
+                crate::step::RobotKind::Uav => flockmesh_schemas::FlightPhase::Ground,
+                crate::step::RobotKind::Ugv => flockmesh_schemas::FlightPhase::Flying,
+            },
+            Flight::phase,
+        )
+    }
+
+    /// A flight order: queued for the next control step if it is for
+    /// this robot and newer than the last one taken.
+    fn flight_order(&mut self, key: &str, bytes: &[u8]) {
+        let Some(order) = self.decode::<FlightMsg>(key, bytes) else {
+            return;
+        };
+        let newest = self
+            .orders
+            .last()
+            .map(|o| &o.header)
+            .or(self.last_order.as_ref());
+        if newest.is_some_and(|h| !newer(&order.header, h)) {
+            return;
+        }
+        if order.ids.is_empty() {
+            self.fleet_order = Some(order.clone());
+        }
+        if order.applies_to(self.config.id.as_str()) {
+            self.orders.push(order);
+        }
+    }
+
     fn current_tick(&self) -> u64 {
         match self.config.timing {
             Timing::Lockstep => self.lockstep.tick(),
@@ -466,6 +525,7 @@ impl Node {
             q: state.q,
             p: state.p,
             yaw_rad: state.yaw_rad,
+            phase: self.phase(),
         };
         self.last_pose = Some(pose.clone());
         self.out.push(Output::Pose(pose));
@@ -503,6 +563,7 @@ impl Node {
                 yaw_rad: state.yaw_rad,
                 seq: self.seq_pose,
                 stamp: Stamp::Tick(t),
+                phase: self.phase(),
             };
             let me = self.config.id.as_str().to_owned();
             self.lockstep.insert(&me, t, own);

@@ -63,6 +63,9 @@ fn state(seq: u64, stamp: Stamp, q: [f64; 3]) -> Input {
         p: [0.0; 3],
         yaw_rad: 0.0,
         yaw_rate_rad_s: 0.0,
+        battery: None,
+        link: None,
+        settled: true,
     };
     input(Source::State, keys().robot_state(&id("uav1")), &s)
 }
@@ -74,6 +77,7 @@ fn pose_msg(who: &str, seq: u64, stamp: Stamp, q: [f64; 3]) -> Pose {
         q,
         p: [0.0; 3],
         yaw_rad: 0.0,
+        phase: flockmesh_schemas::FlightPhase::Flying,
     }
 }
 
@@ -572,6 +576,9 @@ fn a_lone_ugv_elects_itself_and_publishes_its_assignment_on_the_tick() {
         p: [0.0; 3],
         yaw_rad: 0.0,
         yaw_rate_rad_s: 0.0,
+        battery: None,
+        link: None,
+        settled: true,
     };
     n.handle(
         input(Source::State, keys().robot_state(&id("ugv1")), &s),

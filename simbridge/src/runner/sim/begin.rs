@@ -12,8 +12,52 @@ impl<'s> Simulation<'s> {
         let tick = self.tick;
         let t = scenario.time_of(tick);
 
+        // 0. The mission schedule's entries of this tick.
+        let mut flight_orders = Vec::new();
+        let mut estop = None;
+        let schedule = scenario.mission();
+        while self.mission_next < schedule.len() && schedule[self.mission_next].tick <= tick {
+            let entry = &schedule[self.mission_next];
+            self.mission_next += 1;
+            let (command, ids) = match &entry.action {
+                crate::scenario::MissionAction::Flight {
+                    order,
+                    name,
+                    ids,
+                    force,
+                    ..
+                } => {
+                    for a in self.agents.iter_mut() {
+                        if ids.is_empty() || ids.iter().any(|i| **i == *a.id) {
+                            a.orders.push((order.clone(), *force));
+                        }
+                    }
+                    flight_orders.push(entry.action.clone());
+                    (name.to_string(), ids.clone())
+                }
+                crate::scenario::MissionAction::Goal { q, p } => {
+                    self.mission_goal = Some(GoalPoint {
+                        q: Vec3::from(*q),
+                        p: Vec3::from(*p),
+                    });
+                    ("goal".to_string(), Vec::new())
+                }
+                crate::scenario::MissionAction::Estop => {
+                    self.estopped = true;
+                    estop = Some(true);
+                    ("estop".to_string(), Vec::new())
+                }
+                crate::scenario::MissionAction::Clear => {
+                    self.estopped = false;
+                    estop = Some(false);
+                    ("clear".to_string(), Vec::new())
+                }
+            };
+            self.push_event(t, EventKind::Mission { command, ids });
+        }
+
         // 1. Goal and obstacles at this instant.
-        let goal = scenario.goal().map(|g| {
+        let scheduled_goal = scenario.goal().map(|g| {
             let (index, point) = g.at_tick(tick);
             if index != self.goal_index {
                 if let Some(index) = index {
@@ -30,6 +74,8 @@ impl<'s> Simulation<'s> {
             }
             point
         });
+        // A goal from the schedule replaces the file's.
+        let goal = self.mission_goal.or(scheduled_goal);
         let geometries: Vec<_> = scenario
             .obstacles()
             .iter()
@@ -72,17 +118,33 @@ impl<'s> Simulation<'s> {
             })
             .collect();
 
+        // Where each robot starts decides its first phase (a UAV on the
+        // floor is on the ground), as an agent decides on its first state.
+        for (a, &(q, _)) in self.agents.iter_mut().zip(&measured) {
+            if a.flight.is_none() {
+                let f = Flight::new(a.kind, scenario.flight().clone(), q);
+                a.phase = Some(f.phase());
+                a.flight = Some(f);
+            }
+        }
+        let phases: Vec<FlightPhase> = self
+            .agents
+            .iter()
+            .map(|a| a.phase.unwrap_or(FlightPhase::Flying))
+            .collect();
+        let battery: Vec<Option<f64>> = self.agents.iter().map(|a| a.battery).collect();
+
         // 3. The neighbour view: `neighbour_delay_ticks` old (the oldest
         // kept while fewer ticks exist), and with `neighbour_loss` an
         // update lost for everyone keeps its last delivered state.
         let delay = scenario.neighbour_delay_ticks();
-        let delayed: Vec<(Vec3, Vec3)> = if delay == 0 {
-            measured.clone()
+        let (delayed, view_phase): (Vec<(Vec3, Vec3)>, Vec<FlightPhase>) = if delay == 0 {
+            (measured.clone(), phases)
         } else {
             self.history
                 .front()
                 .cloned()
-                .unwrap_or_else(|| measured.clone())
+                .unwrap_or_else(|| (measured.clone(), phases))
         };
         let loss = scenario.neighbour_loss();
         let view: Vec<(Vec3, Vec3)> = match self.delivered.take() {
@@ -254,6 +316,10 @@ impl<'s> Simulation<'s> {
             view_age_s,
             obstacle_velocities,
             ugv_inputs,
+            battery,
+            view_phase,
+            flight_orders,
+            estop,
         })
     }
 }

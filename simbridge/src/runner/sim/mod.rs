@@ -25,12 +25,14 @@
 use std::sync::Arc;
 
 use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
+use flockmesh_agent::flight::{Flight, Guidance, Surroundings};
 use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
 use flockmesh_agent::safety::SafetyView;
 use flockmesh_agent::step::{Controller, ControllerState, RobotKind, StepInput};
 use flockmesh_coordinator::clustering::{
     ClusterConfig, ClusterRule, ClusterUpdate, Clusterer, StableParams,
 };
+use flockmesh_schemas::{FlightOrder, FlightPhase};
 
 use super::RunError;
 use crate::grid::SpatialGrid;
@@ -116,6 +118,14 @@ struct SimAgent {
     plant: Plant,
     controller: Controller,
     noise: Option<NoiseSource>,
+    /// The flight phases (pure runs), from the first measurement on.
+    flight: Option<Flight>,
+    /// The phase after the last step (every run: what the events compare).
+    phase: Option<FlightPhase>,
+    /// The simulated battery fraction (`[battery]`, UAVs).
+    battery: Option<f64>,
+    /// Flight orders due at this tick (pure runs).
+    orders: Vec<(FlightOrder, bool)>,
 }
 
 /// Per-UGV coupling state.
@@ -142,8 +152,14 @@ pub struct Simulation<'s> {
     clusterer: Option<Clusterer>,
     clustered_once: bool,
     /// Measured `(q, p)` of the last `neighbour_delay_ticks` ticks, oldest
-    /// first (the delayed view).
-    history: std::collections::VecDeque<Vec<(Vec3, Vec3)>>,
+    /// first (the delayed view), with the phases the poses carried.
+    history: std::collections::VecDeque<(Vec<(Vec3, Vec3)>, Vec<FlightPhase>)>,
+    /// The mission schedule's next entry.
+    mission_next: usize,
+    /// A `[[mission]]` goal in force (replaces `[goal]`).
+    mission_goal: Option<GoalPoint>,
+    /// A `[[mission]]` estop is engaged (pure runs stop every robot).
+    estopped: bool,
     /// The view each agent's state last reached the others with (lossy
     /// neighbour updates keep it).
     delivered: Option<Vec<(Vec3, Vec3)>>,
@@ -213,6 +229,15 @@ pub struct TickPlan {
     pub obstacle_velocities: Vec<Vec3>,
     /// Per UGV: its coupling inputs (`None`: empty cluster, hold).
     ugv_inputs: Vec<Option<UgvStepInputs>>,
+    /// Each agent's battery fraction in its state of this tick.
+    pub battery: Vec<Option<f64>>,
+    /// The phases the view's poses carried (id order).
+    view_phase: Vec<FlightPhase>,
+    /// Flight orders the schedule gives at this tick (mesh runs publish
+    /// them; the pure run applies them).
+    pub flight_orders: Vec<crate::scenario::MissionAction>,
+    /// `[[mission]]` estop (`Some(true)`) or clear at this tick.
+    pub estop: Option<bool>,
 }
 
 /// What one agent's control step produced at one tick, whoever ran it.
@@ -231,6 +256,12 @@ pub struct AgentOutput {
     /// The filter found no command meeting every constraint: the robot
     /// braked.
     pub infeasible: bool,
+    /// Motors off (a Stop command: on the floor, on a deck, stopped):
+    /// the battery does not drain.
+    pub stopped: bool,
+    /// The robot's flight phase after this step (`None`: not known, the
+    /// telemetry did not arrive).
+    pub phase: Option<FlightPhase>,
 }
 
 impl AgentOutput {
@@ -244,6 +275,8 @@ impl AgentOutput {
             neighbours: Vec::new(),
             safe: Vec3::zeros(),
             infeasible: false,
+            stopped: false,
+            phase: None,
         }
     }
 
@@ -256,6 +289,8 @@ impl AgentOutput {
             neighbours: out.neighbours_used,
             safe: out.safety.correction,
             infeasible: out.safety.infeasible,
+            stopped: false,
+            phase: None,
         }
     }
 }
@@ -342,6 +377,10 @@ impl<'s> Simulation<'s> {
                 plant,
                 controller,
                 noise,
+                flight: None,
+                phase: None,
+                battery: spec.battery,
+                orders: Vec::new(),
             });
         }
         let clusterer = match ugvs.is_empty() {
@@ -368,6 +407,9 @@ impl<'s> Simulation<'s> {
             clusterer,
             clustered_once: false,
             history: std::collections::VecDeque::new(),
+            mission_next: 0,
+            mission_goal: None,
+            estopped: false,
             delivered: None,
             loss_rng: rand::SeedableRng::seed_from_u64(scenario.seed() ^ LOSS_SEED_SALT),
             stale_ticks: vec![0; scenario.agents().len()],
@@ -461,12 +503,46 @@ impl<'s> Simulation<'s> {
         let mut outputs = outputs.into_iter();
         let mut records = Vec::with_capacity(self.agents.len());
         let mut infeasible_events = Vec::new();
+        let drain = self.scenario.battery().map(|b| dt / b.uav_endurance_s);
+        // The phases this tick's poses carried (before its step): what the
+        // delayed view of a later tick sees.
+        let phases_before: Vec<FlightPhase> = self
+            .agents
+            .iter()
+            .map(|a| a.phase.unwrap_or(FlightPhase::Flying))
+            .collect();
+        let low = self.scenario.battery().map(|b| b.low_fraction);
         for (i, agent) in self.agents.iter_mut().enumerate() {
             let out = outputs.next().unwrap_or_else(AgentOutput::hold);
             if out.infeasible && !self.infeasible[i] {
                 infeasible_events.push(EventKind::SafetyInfeasible {
                     agent: agent.id.to_string(),
                 });
+            }
+            if let (Some(phase), Some(before)) = (out.phase, agent.phase) {
+                if phase != before {
+                    infeasible_events.push(EventKind::Phase {
+                        id: agent.id.to_string(),
+                        from: before,
+                        phase,
+                    });
+                }
+            }
+            if out.phase.is_some() {
+                agent.phase = out.phase;
+            }
+            agent.orders.clear();
+            if let (Some(b), Some(drain), Some(low)) = (agent.battery.as_mut(), drain, low) {
+                if !out.stopped {
+                    let was = *b;
+                    *b = (*b - drain).max(0.0);
+                    if was >= low && *b < low {
+                        infeasible_events.push(EventKind::BatteryLow {
+                            id: agent.id.to_string(),
+                            fraction: *b,
+                        });
+                    }
+                }
             }
             self.infeasible[i] = out.infeasible;
             match &mut agent.plant {
@@ -493,7 +569,7 @@ impl<'s> Simulation<'s> {
         }
         let delay = self.scenario.neighbour_delay_ticks();
         if delay > 0 {
-            self.history.push_back(plan.measured);
+            self.history.push_back((plan.measured, phases_before));
             while self.history.len() > delay {
                 self.history.pop_front();
             }

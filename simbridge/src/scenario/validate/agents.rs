@@ -43,6 +43,15 @@ pub(super) fn agents(ctx: &Ctx, raw: &[RawAgent]) -> Result<Vec<AgentSpec>, Scen
         let q = ctx.position(&field("q"), &a.q)?;
         let p = ctx.velocity(&field("p"), &a.p.unwrap_or([0.0; 3]))?;
         let yaw_deg = ctx.finite(&field("yaw_deg"), a.yaw_deg.unwrap_or(0.0))?;
+        let battery = match a.battery {
+            Some(b) if !(b.is_finite() && (0.0..=1.0).contains(&b)) => {
+                return Err(ctx.invalid(field("battery"), num(b), "must be a fraction in [0, 1]"));
+            }
+            Some(_) if kind == AgentKind::Ugv => {
+                return Err(ctx.structure(field("battery"), "only a UAV has a simulated battery"));
+            }
+            b => b,
+        };
         out.push(AgentSpec {
             id: a.id.clone(),
             kind,
@@ -50,6 +59,7 @@ pub(super) fn agents(ctx: &Ctx, raw: &[RawAgent]) -> Result<Vec<AgentSpec>, Scen
             p,
             yaw_rad: yaw_deg.to_radians(),
             yaw_deg,
+            battery,
         });
     }
     Ok(out)

@@ -17,12 +17,13 @@ use super::raw::{
 };
 use super::record_bytes_per_tick;
 use super::{
-    is_valid_id, is_valid_name, AgentKind, AgentSpec, ClusterRuleSpec, ExpectSpec, FaultAction,
-    FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, Meta, ModelsSpec,
-    NoiseSpec, ObstacleGeometry, ObstacleSpec, ObstacleTrack, OrientationSpec, Scenario,
-    ScenarioError, ShapeName, UavModelKind, UgvModelKind, UgvSpec, Vec3, DEFAULT_DT_S,
-    DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_RECORD_BYTES, MAX_TICKS, MAX_UGV_ID_LEN,
-    RECORD_BYTES_PER_TICK, RECORD_BYTES_PER_TICK_AGENT, TRAJECTORY_BYTES_PER_TICK_AGENT,
+    is_valid_id, is_valid_name, AgentKind, AgentSpec, BatterySpec, ClusterRuleSpec, ExpectSpec,
+    FaultAction, FaultKey, FaultSpec, FormationSpec, GoalPoint, GoalSpec, GoalWaypoint, Meta,
+    MissionAction, MissionSpec, ModelsSpec, NoiseSpec, ObstacleGeometry, ObstacleSpec,
+    ObstacleTrack, OrientationSpec, Scenario, ScenarioError, ShapeName, UavModelKind, UgvModelKind,
+    UgvSpec, Vec3, DEFAULT_DT_S, DEFAULT_NEIGHBOUR_DELAY_TICKS, MAX_AGENTS, MAX_RECORD_BYTES,
+    MAX_TICKS, MAX_UGV_ID_LEN, RECORD_BYTES_PER_TICK, RECORD_BYTES_PER_TICK_AGENT,
+    TRAJECTORY_BYTES_PER_TICK_AGENT,
 };
 use crate::model::{Discretisation, UavParams};
 
@@ -31,6 +32,7 @@ mod expect;
 mod faults;
 mod mission;
 mod robots;
+mod schedule;
 
 use agents::{agents, formation};
 use expect::{expect, ExpectNeeds};
@@ -419,6 +421,10 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
     let mut agents = agents_in_file;
     agents.sort_by(|a, b| a.id.cmp(&b.id));
     let faults = faults(&ctx, &raw.faults, dt_s, ticks, &agents)?;
+    let battery = schedule::battery(&ctx, raw.battery.as_ref(), &mut agents)?;
+    let flight = schedule::flight(&ctx, &raw.flight, battery.as_ref())?;
+    let fence_z = limits_uav.geofence.as_ref().map(|g| (g.min[2], g.max[2]));
+    let mission = schedule::mission(&ctx, &raw.mission, dt_s, ticks, &agents, fence_z)?;
 
     Ok(Scenario {
         origin: file.to_string(),
@@ -450,6 +456,9 @@ pub(super) fn validate(raw: RawScenario, file: &str) -> Result<Scenario, Scenari
         models,
         expect,
         faults,
+        flight,
+        battery,
+        mission,
     })
 }
 
