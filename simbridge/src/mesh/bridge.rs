@@ -94,6 +94,34 @@ impl<'a> Bridge<'a> {
             MeshMode::Realtime => Stamp::UnixNanos(flockmesh_coordinator::net::unix_nanos()),
         };
         let scenario = self.scenario;
+        // The schedule's orders of this tick, before the states and the
+        // clock: an agent applies them at this tick's step.
+        if let Some(engaged) = plan.estop {
+            let msg = Estop {
+                header: self.header(stamp),
+                engaged,
+                reason: if engaged {
+                    "mission schedule: estop".into()
+                } else {
+                    "mission schedule: clear".into()
+                },
+            };
+            self.put(self.keys.estop(), &msg).await?;
+        }
+        for action in &plan.flight_orders {
+            if let crate::scenario::MissionAction::Flight {
+                order, ids, force, ..
+            } = action
+            {
+                let msg = flockmesh_schemas::Flight {
+                    header: self.header(stamp),
+                    order: order.clone(),
+                    ids: ids.iter().map(|i| id(i)).collect::<Result<_>>()?,
+                    force: *force,
+                };
+                self.put(self.keys.flight(), &msg).await?;
+            }
+        }
         if self.last_goal.as_ref() != Some(&plan.goal) {
             if let Some(goal) = &plan.goal {
                 let orientation = scenario

@@ -396,6 +396,7 @@ pub fn compute(scenario: &Scenario, run: &Run) -> Metrics {
         clusters,
         safety,
         drops: drops(run),
+        flight: flight(scenario, run),
         checks: Vec::new(),
         all_checks_passed: true,
         series,
@@ -458,4 +459,70 @@ fn drops(run: &Run) -> Vec<DropMetric> {
             count,
         })
         .collect()
+}
+
+/// Where each UAV's flight ended (a run with a `[[mission]]` schedule or
+/// a phase change): its last phase from the `phase` events, when it
+/// landed, and on which UGV's deck (within 0.25 m horizontally of a UGV at
+/// that tick, true positions).
+fn flight(scenario: &Scenario, run: &Run) -> Option<FlightMetrics> {
+    use crate::record::EventKind;
+    use flockmesh_schemas::FlightPhase;
+    let has_phases = run
+        .events
+        .iter()
+        .any(|e| matches!(e.kind, EventKind::Phase { .. }));
+    if scenario.mission().is_empty() && !has_phases {
+        return None;
+    }
+    let ugvs: Vec<usize> = (0..run.agents.len())
+        .filter(|&i| run.agents[i].kind == AgentKind::Ugv)
+        .collect();
+    let mut uavs = Vec::new();
+    for (i, a) in run.agents.iter().enumerate() {
+        if a.kind != AgentKind::Uav {
+            continue;
+        }
+        let mut phase = None;
+        let mut landed: Option<(f64, u64)> = None;
+        for e in &run.events {
+            if let EventKind::Phase {
+                id,
+                from,
+                phase: to,
+            } = &e.kind
+            {
+                if *id == a.id {
+                    phase.get_or_insert(*from);
+                    phase = Some(*to);
+                    landed = (*to == FlightPhase::Landed).then_some((e.t, e.tick));
+                }
+            }
+        }
+        // No change at all: as it started (the first tick's height).
+        let phase = phase.unwrap_or_else(|| {
+            let z = run.ticks.first().map_or(0.0, |r| r.agents[i].q.z);
+            if z <= scenario.flight().ground_z_m {
+                FlightPhase::Ground
+            } else {
+                FlightPhase::Flying
+            }
+        });
+        let on_ugv = landed.and_then(|(_, tick)| {
+            let rec = run.ticks.iter().find(|r| r.tick == tick)?;
+            let q = rec.agents[i].q;
+            ugvs.iter()
+                .map(|&u| (u, rec.agents[u].q))
+                .find(|(_, g)| ((g.x - q.x).powi(2) + (g.y - q.y).powi(2)).sqrt() < 0.25)
+                .map(|(u, _)| run.agents[u].id.clone())
+        });
+        uavs.push(FlightOutcome {
+            id: a.id.clone(),
+            final_phase: phase,
+            landed_t_s: landed.map(|(t, _)| t),
+            on_ugv,
+        });
+    }
+    let all_landed = uavs.iter().all(|u| u.final_phase.is_down());
+    Some(FlightMetrics { uavs, all_landed })
 }

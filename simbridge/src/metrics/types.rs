@@ -33,6 +33,9 @@ pub struct Metrics {
     /// sender: the final counts of the run's `dropped` events. Empty in a
     /// run nobody attacked.
     pub drops: Vec<DropMetric>,
+    /// Where each UAV's flight ended (runs with flight phases).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flight: Option<FlightMetrics>,
     /// The `[expect]` checks, in the order of the contract.
     pub checks: Vec<Check>,
     /// Whether every check passed (true with no checks).
@@ -40,6 +43,28 @@ pub struct Metrics {
     /// Per-tick values.
     #[serde(skip)]
     pub series: Series,
+}
+
+/// Where the UAVs' flights ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FlightMetrics {
+    /// One per UAV, in id order.
+    pub uavs: Vec<FlightOutcome>,
+    /// Every UAV is on the ground or landed at the end.
+    pub all_landed: bool,
+}
+
+/// One UAV's flight.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FlightOutcome {
+    /// The UAV.
+    pub id: String,
+    /// Its phase at the end of the run.
+    pub final_phase: flockmesh_schemas::FlightPhase,
+    /// When it last landed (s), if it did.
+    pub landed_t_s: Option<f64>,
+    /// The UGV whose deck it landed on, if any.
+    pub on_ugv: Option<String>,
 }
 
 /// What one receiver dropped of one reason and claimed sender.

@@ -2,6 +2,7 @@
 //! mesh run has its agents compute them instead).
 
 use super::*;
+use flockmesh_schemas::FlightPhase;
 
 impl<'s> Simulation<'s> {
     /// Steps 4 and 6 of a tick: every local controller, in id order, on the
@@ -56,6 +57,7 @@ impl<'s> Simulation<'s> {
                 agent: agent.to_string(),
                 error,
             };
+            let guidance = self.flight_guidance(i, plan);
             match self.agents[i].kind {
                 AgentKind::Uav => {
                     let me = uav_cursor;
@@ -66,7 +68,9 @@ impl<'s> Simulation<'s> {
                     let neighbours: Vec<Neighbour> = grid
                         .query(&uav_points, mq, r_uav)
                         .into_iter()
-                        .filter(|&j| j != me)
+                        .filter(|&j| {
+                            j != me && plan.view_phase[self.uavs[j]] == FlightPhase::Flying
+                        })
                         .map(|j| {
                             let a = self.uavs[j];
                             Neighbour {
@@ -102,29 +106,75 @@ impl<'s> Simulation<'s> {
                             obstacle_velocities: &plan.obstacle_velocities,
                         },
                     };
-                    let out = agent
-                        .controller
-                        .step(&input, dt)
-                        .map_err(|e| fail(&agent.id, e))?;
-                    outputs.push(AgentOutput::of_step(out));
+                    let out = match guidance {
+                        Guidance::Law => agent.controller.step(&input, dt),
+                        Guidance::Velocity(v) => agent.controller.guided(
+                            &StepInput {
+                                neighbours: &[],
+                                goal: None,
+                                orientation: None,
+                                safety: SafetyView {
+                                    obstacles: Some(&plan.law_obstacles),
+                                    ..input.safety
+                                },
+                                ..input
+                            },
+                            v,
+                            dt,
+                        ),
+                        Guidance::Idle => {
+                            agent.controller.idle();
+                            outputs.push(self.finish_output(i, AgentOutput::idle()));
+                            continue;
+                        }
+                    }
+                    .map_err(|e| fail(&agent.id, e))?;
+                    let out = AgentOutput::of_step(out);
+                    outputs.push(self.finish_output(i, out));
                 }
                 AgentKind::Ugv => {
                     let n = ugv_cursor;
                     ugv_cursor += 1;
-                    let Some(coupled) = &plan.ugv_inputs[n] else {
-                        // Nothing to follow: hold position.
-                        outputs.push(AgentOutput::hold());
-                        continue;
-                    };
-                    let mut obstacles = plan.law_obstacles.clone();
-                    obstacles.extend(coupled.obstacles.iter().cloned());
-                    // The other UGVs, as the filter's robots (the coupling's
-                    // peer spheres are the law's obstacles).
                     let peers: Vec<flockmesh_agent::safety::Other> = ugv_others
                         .iter()
                         .filter(|(a, _)| *a != i)
                         .map(|(_, o)| *o)
                         .collect();
+                    if let Guidance::Velocity(v) = guidance {
+                        // Holding (an order, or a UAV landing on its deck).
+                        let agent = &mut self.agents[i];
+                        let input = StepInput {
+                            id: &agent.id,
+                            q: mq,
+                            p: mp,
+                            yaw_rad,
+                            neighbours: &[],
+                            obstacles: &plan.law_obstacles,
+                            goal: None,
+                            orientation: None,
+                            safety: SafetyView {
+                                others: &peers,
+                                obstacles: Some(&plan.law_obstacles),
+                                obstacle_velocities: &plan.obstacle_velocities,
+                            },
+                        };
+                        let out = agent
+                            .controller
+                            .guided(&input, v, dt)
+                            .map_err(|e| fail(&agent.id, e))?;
+                        let out = AgentOutput::of_step(out);
+                        outputs.push(self.finish_output(i, out));
+                        continue;
+                    }
+                    let Some(coupled) = &plan.ugv_inputs[n] else {
+                        // Nothing to follow: hold position.
+                        outputs.push(self.finish_output(i, AgentOutput::hold()));
+                        continue;
+                    };
+                    let mut obstacles = plan.law_obstacles.clone();
+                    obstacles.extend(coupled.obstacles.iter().cloned());
+                    // The other UGVs (`peers`) are the filter's robots (the
+                    // coupling's peer spheres are the law's obstacles).
                     let agent = &mut self.agents[i];
                     let input = StepInput {
                         id: &agent.id,
@@ -145,10 +195,66 @@ impl<'s> Simulation<'s> {
                         .controller
                         .step(&input, dt)
                         .map_err(|e| fail(&agent.id, e))?;
-                    outputs.push(AgentOutput::of_step(out));
+                    let out = AgentOutput::of_step(out);
+                    outputs.push(self.finish_output(i, out));
                 }
             }
         }
         Ok(outputs)
+    }
+
+    /// Agent `i`'s flight at this tick, as its mesh agent decides it: the
+    /// orders of the tick on its measured state, then the phase's
+    /// guidance on what it hears (the view).
+    fn flight_guidance(&mut self, i: usize, plan: &TickPlan) -> Guidance {
+        let (mq, _) = plan.measured[i];
+        let battery = plan.battery[i];
+        let fence_z = self
+            .scenario
+            .limits(self.agents[i].kind)
+            .geofence
+            .as_ref()
+            .map(|g| (g.min[2], g.max[2]));
+        let ugv_ids: Vec<(Arc<str>, Vec3)> = self
+            .ugvs
+            .iter()
+            .filter(|u| u.agent != i)
+            .map(|u| (self.agents[u.agent].id.clone(), plan.view[u.agent].0))
+            .collect();
+        let ugvs: Vec<(&str, Vec3)> = ugv_ids.iter().map(|(id, q)| (&**id, *q)).collect();
+        let uavs: Vec<(Vec3, FlightPhase)> = self
+            .uavs
+            .iter()
+            .filter(|&&a| a != i)
+            .map(|&a| (plan.view[a].0, plan.view_phase[a]))
+            .collect();
+        let agent = &mut self.agents[i];
+        let Some(flight) = agent.flight.as_mut() else {
+            return Guidance::Law;
+        };
+        let not_ready = flight.not_ready(true, true, battery, None);
+        for (order, force) in std::mem::take(&mut agent.orders) {
+            // Changes show in the phase the step reports; refusals are the
+            // agent's log, not the run's record (a mesh run cannot see them).
+            let _ = flight.order(&order, force, mq, &not_ready, fence_z);
+        }
+        let (guidance, _) = flight.step(&Surroundings {
+            q: mq,
+            battery,
+            ugvs: &ugvs,
+            uavs: &uavs,
+        });
+        guidance
+    }
+
+    /// The phase after the step, and a pure run's estop (every robot
+    /// stopped, the law's terms kept, as the mesh agent's failsafe does).
+    fn finish_output(&self, i: usize, mut out: AgentOutput) -> AgentOutput {
+        out.phase = self.agents[i].flight.as_ref().map(|f| f.phase());
+        if self.estopped {
+            out.world_velocity = Vec3::zeros();
+            out.stopped = true;
+        }
+        out
     }
 }

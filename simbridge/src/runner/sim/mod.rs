@@ -280,6 +280,14 @@ impl AgentOutput {
         }
     }
 
+    /// Motors off: on the floor or a deck (a Stop command).
+    pub fn idle() -> Self {
+        AgentOutput {
+            stopped: true,
+            ..Self::hold()
+        }
+    }
+
     /// The output of one control step.
     pub fn of_step(out: flockmesh_agent::step::StepOutput) -> Self {
         AgentOutput {
