@@ -540,3 +540,244 @@ impl Flight {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use FlightPhase as P;
+
+    fn v(x: f64, y: f64, z: f64) -> Vec3 {
+        Vec3::new(x, y, z)
+    }
+
+    fn uav_on_floor() -> Flight {
+        Flight::new(RobotKind::Uav, FlightParams::default(), v(0.0, 0.0, 0.0))
+    }
+
+    fn alone(q: Vec3, battery: Option<f64>) -> Surroundings<'static> {
+        Surroundings {
+            q,
+            battery,
+            ugvs: &[],
+            uavs: &[],
+        }
+    }
+
+    fn takeoff(h: f64) -> FlightOrder {
+        FlightOrder::Takeoff { height_m: h }
+    }
+
+    #[test]
+    fn a_uav_on_the_floor_stays_there_until_told_and_a_uav_in_the_air_flies() {
+        let mut f = uav_on_floor();
+        assert_eq!(f.phase(), P::Ground);
+        assert_eq!(f.step(&alone(v(0.0, 0.0, 0.0), None)).0, Guidance::Idle);
+        let up = Flight::new(RobotKind::Uav, FlightParams::default(), v(0.0, 0.0, 1.0));
+        assert_eq!(up.phase(), P::Flying);
+        let ugv = Flight::new(RobotKind::Ugv, FlightParams::default(), v(0.0, 0.0, 0.0));
+        assert_eq!(ugv.phase(), P::Flying);
+    }
+
+    #[test]
+    fn a_take_off_climbs_vertically_then_hands_over_to_the_law() {
+        let mut f = uav_on_floor();
+        let o = f.order(&takeoff(1.0), false, v(0.3, -0.2, 0.0), &[], None);
+        assert!(matches!(
+            o,
+            Outcome::Changed(Change {
+                from: P::Ground,
+                to: P::TakingOff,
+                why: Why::Order
+            })
+        ));
+        // On the line: straight up at the climb rate.
+        let (g, c) = f.step(&alone(v(0.3, -0.2, 0.0), None));
+        assert_eq!(c, None);
+        assert_eq!(g, Guidance::Velocity(v(0.0, 0.0, 0.5)));
+        // Drifted off the line: pulled back, still climbing.
+        let Guidance::Velocity(w) = f.step(&alone(v(0.4, -0.2, 0.5), None)).0 else {
+            panic!("a take-off is guided");
+        };
+        assert!(w.x < 0.0 && w.y.abs() < 1e-12 && w.z > 0.0, "{w:?}");
+        // Within arrive_m of the height: flying, the law runs.
+        let (g, c) = f.step(&alone(v(0.3, -0.2, 0.97), None));
+        assert_eq!(g, Guidance::Law);
+        assert_eq!(c.map(|c| (c.to, c.why)), Some((P::Flying, Why::Reached)));
+    }
+
+    #[test]
+    fn a_take_off_is_refused_when_not_ready_unless_forced_and_outside_the_fence() {
+        let mut f = uav_on_floor();
+        let not_ready = f.not_ready(true, false, Some(0.1), Some(0.3));
+        assert_eq!(
+            not_ready,
+            vec![
+                NotReady::NotSettled,
+                NotReady::BatteryLow,
+                NotReady::LinkPoor
+            ]
+        );
+        assert_eq!(
+            f.not_ready(false, false, None, None),
+            vec![NotReady::NoState]
+        );
+        let q = v(0.0, 0.0, 0.0);
+        let o = f.order(&takeoff(1.0), false, q, &not_ready, None);
+        assert_eq!(o, Outcome::Refused(Refusal::NotReady(not_ready.clone())));
+        assert_eq!(f.phase(), P::Ground);
+        let o = f.order(&takeoff(3.0), true, q, &not_ready, Some((0.0, 2.5)));
+        let Outcome::Refused(r @ Refusal::Height { .. }) = o else {
+            panic!("{o:?}");
+        };
+        assert!(r.to_string().contains("height_m 3"), "{r}");
+        assert!(matches!(
+            f.order(&takeoff(1.0), true, q, &not_ready, Some((0.0, 2.5))),
+            Outcome::Changed(_)
+        ));
+    }
+
+    #[test]
+    fn hold_keeps_the_position_and_resume_returns_to_the_phase_held_from() {
+        let mut f = uav_on_floor();
+        f.order(&takeoff(1.0), false, v(0.0, 0.0, 0.0), &[], None);
+        f.order(&FlightOrder::Hold, false, v(0.0, 0.0, 0.4), &[], None);
+        assert_eq!(f.phase(), P::Holding);
+        let Guidance::Velocity(w) = f.step(&alone(v(0.1, 0.0, 0.5), None)).0 else {
+            panic!("a hold is guided");
+        };
+        assert!(
+            w.x < 0.0 && w.z < 0.0,
+            "pulled back to where it held: {w:?}"
+        );
+        f.order(&FlightOrder::Resume, false, v(0.1, 0.0, 0.5), &[], None);
+        assert_eq!(f.phase(), P::TakingOff);
+        // The take-off resumes to its height, on the line where it held.
+        let Guidance::Velocity(w) = f.step(&alone(v(0.0, 0.0, 0.5), None)).0 else {
+            panic!("still taking off");
+        };
+        assert!(w.z > 0.0 && w.x.abs() < 1e-12, "{w:?}");
+        // Orders that do not apply change nothing.
+        assert_eq!(
+            f.order(&FlightOrder::Resume, false, v(0.0, 0.0, 0.5), &[], None),
+            Outcome::Ignored
+        );
+    }
+
+    #[test]
+    fn a_landing_descends_on_its_line_and_stops_the_motors_at_the_floor() {
+        let mut f = Flight::new(RobotKind::Uav, FlightParams::default(), v(1.0, 1.0, 1.0));
+        f.order(&FlightOrder::Land, false, v(1.0, 1.0, 1.0), &[], None);
+        assert_eq!(f.phase(), P::Landing);
+        assert_eq!(
+            f.step(&alone(v(1.0, 1.0, 1.0), None)).0,
+            Guidance::Velocity(v(0.0, 0.0, -0.3))
+        );
+        let (g, c) = f.step(&alone(v(1.0, 1.0, 0.02), None));
+        assert_eq!(g, Guidance::Idle);
+        assert_eq!(c.map(|c| c.to), Some(P::Landed));
+        assert_eq!(
+            f.order(&FlightOrder::Land, false, v(1.0, 1.0, 0.0), &[], None),
+            Outcome::Ignored
+        );
+    }
+
+    #[test]
+    fn low_battery_sends_a_uav_to_the_nearest_ugv_deck() {
+        let mut f = Flight::new(RobotKind::Uav, FlightParams::default(), v(0.0, 0.0, 1.0));
+        let ugvs = [("ugv1", v(3.0, 0.0, 0.0)), ("ugv2", v(1.0, 1.0, 0.0))];
+        let at = |q: Vec3| Surroundings {
+            q,
+            battery: Some(0.19),
+            ugvs: &ugvs,
+            uavs: &[],
+        };
+        let (g, c) = f.step(&at(v(0.0, 0.0, 1.0)));
+        assert_eq!(
+            c.map(|c| (c.to, c.why)),
+            Some((P::Rendezvous, Why::BatteryLow))
+        );
+        // First down to the transit height, not across.
+        let Guidance::Velocity(w) = g else { panic!() };
+        assert!(w.x == 0.0 && w.y == 0.0 && w.z < 0.0, "{w:?}");
+        // At the transit height: across towards ugv2 (the nearer).
+        let Guidance::Velocity(w) = f.step(&at(v(0.0, 0.0, 0.5))).0 else {
+            panic!()
+        };
+        assert!(w.x > 0.0 && w.y > 0.0, "{w:?}");
+        // Over its deck: down onto it, and landed there.
+        let Guidance::Velocity(w) = f.step(&at(v(1.0, 1.0, 0.5))).0 else {
+            panic!()
+        };
+        assert!(w.z < 0.0);
+        let (g, c) = f.step(&at(v(1.0, 1.0, 0.16)));
+        assert_eq!((g, c.map(|c| c.to)), (Guidance::Idle, Some(P::Landed)));
+        // A take-off forced on a low battery does not fly: the low-battery
+        // rule still holds, and with no UGV it lands where it is (at once,
+        // on the floor).
+        let mut f = uav_on_floor();
+        f.order(
+            &takeoff(1.0),
+            true,
+            v(0.0, 0.0, 0.0),
+            &[NotReady::BatteryLow],
+            None,
+        );
+        let (g, c) = f.step(&alone(v(0.0, 0.0, 0.0), Some(0.1)));
+        assert_eq!((g, c.map(|c| c.to)), (Guidance::Idle, Some(P::Landed)));
+        // With no UGV it lands where it is.
+        let mut f = Flight::new(RobotKind::Uav, FlightParams::default(), v(0.0, 0.0, 1.0));
+        let (_, c) = f.step(&alone(v(0.0, 0.0, 1.0), Some(0.1)));
+        assert_eq!(c.map(|c| c.to), Some(P::Landing));
+    }
+
+    #[test]
+    fn a_ugv_holds_still_for_a_rendezvous_and_ignores_take_off() {
+        let mut f = Flight::new(RobotKind::Ugv, FlightParams::default(), v(0.0, 0.0, 0.0));
+        assert_eq!(
+            f.order(&takeoff(1.0), false, v(0.0, 0.0, 0.0), &[], None),
+            Outcome::Ignored
+        );
+        let coming = [(v(0.5, 0.0, 0.5), P::Rendezvous)];
+        let far = [(v(3.0, 0.0, 0.5), P::Rendezvous)];
+        let on_deck = [(v(0.05, 0.0, 0.16), P::Landed)];
+        let on_floor = [(v(0.05, 0.0, 0.0), P::Landed)];
+        for (uavs, waits) in [
+            (&coming, true),
+            (&far, false),
+            (&on_deck, true),
+            (&on_floor, false),
+        ] {
+            let at = Surroundings {
+                q: v(0.0, 0.0, 0.0),
+                battery: None,
+                ugvs: &[],
+                uavs,
+            };
+            let g = f.step(&at).0;
+            assert_eq!(g == Guidance::Velocity(Vec3::zeros()), waits, "{uavs:?}");
+        }
+        f.order(&FlightOrder::Hold, false, v(0.0, 0.0, 0.0), &[], None);
+        assert_eq!(f.phase(), P::Holding);
+    }
+
+    #[test]
+    fn bad_parameters_name_the_field_and_the_value() {
+        let p = FlightParams {
+            climb_m_s: -1.0,
+            ..FlightParams::default()
+        };
+        let e = p.validate("flight").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "flight.climb_m_s = -1: must be > 0 and at most 1e4"
+        );
+        let p = FlightParams {
+            low_battery: 1.5,
+            ..FlightParams::default()
+        };
+        assert_eq!(
+            p.validate("flight").unwrap_err().field,
+            "flight.low_battery"
+        );
+    }
+}

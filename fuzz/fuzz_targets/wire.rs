@@ -10,8 +10,8 @@
 #![no_main]
 
 use flockmesh_schemas::{
-    decode, encode, Assignment, Estop, Goal, Message, Obstacles, Pose, RobotCmd, RobotState,
-    SimClock, Telemetry,
+    decode, encode, Assignment, Estop, Flight, Goal, Message, Obstacles, Pose, RobotCmd,
+    RobotState, SimClock, Telemetry,
 };
 use libfuzzer_sys::fuzz_target;
 
@@ -26,6 +26,7 @@ const TYPES: &[fn(&[u8])] = &[
     round_trip::<Estop>,
     round_trip::<Telemetry>,
     round_trip::<SimClock>,
+    round_trip::<Flight>,
 ];
 
 fn round_trip<M: Message + PartialEq>(bytes: &[u8]) {

@@ -23,7 +23,9 @@
 //! `tests/wire/golden.rs` pins it.
 //!
 //! ```
-//! use flockmesh_schemas::{decode, encode, AgentId, FleetName, Header, Keys, Pose, RobotKind, Stamp};
+//! use flockmesh_schemas::{
+//!     decode, encode, AgentId, FleetName, FlightPhase, Header, Keys, Pose, RobotKind, Stamp,
+//! };
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let keys = Keys::new(&FleetName::new("lund")?);
@@ -34,6 +36,7 @@
 //!     q: [1.0, -2.5, 0.75],
 //!     p: [0.25, 0.0, -0.125],
 //!     yaw_rad: 1.5,
+//!     phase: FlightPhase::Flying,
 //! };
 //! let bytes = encode(&pose)?;
 //! assert_eq!(keys.pose(&me), "flockmesh/v5/lund/pose/uav-1");
@@ -50,8 +53,10 @@ mod bounded;
 mod de;
 mod drops;
 mod error;
+mod flight;
 mod id;
 mod messages;
+mod telemetry;
 mod validate;
 mod wire;
 

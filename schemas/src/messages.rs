@@ -15,9 +15,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bounded;
-use crate::drops::DropCount;
+pub use crate::flight::{Flight, FlightOrder, FlightPhase, NotReady};
 use crate::id::{AgentId, ObstacleId};
 use crate::limits;
+pub use crate::telemetry::{AssignmentRef, Telemetry};
 use crate::validate::Violation;
 use crate::validate::{
     direction, finite, fraction, length, max_len, non_negative, position, positive, vec3, velocity,
@@ -84,82 +85,6 @@ pub enum CmdMode {
     Hold,
     /// Stop moving (emergency stop engaged, or shutting down).
     Stop,
-}
-
-/// Where a robot is in its flight (DESIGN §10). Text formats spell it
-/// `ground`, `taking_off`, `flying`, `holding`, `landing`, `rendezvous`,
-/// `landed`.
-///
-/// A UAV starts on the `ground` when it starts at floor height, else
-/// `flying`; only a `flying` UAV runs the law and counts in the others'
-/// lattice (the safety filter counts every robot whatever its phase). A UGV
-/// is `flying` whenever its law runs (driving), `holding` when told to hold.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum FlightPhase {
-    /// On the floor, motors idle, waiting for a take-off.
-    Ground,
-    /// Climbing vertically to the take-off height.
-    TakingOff,
-    /// The law runs.
-    Flying,
-    /// Keeping its position (a UAV in the air, a UGV on the spot).
-    Holding,
-    /// Descending vertically to the floor.
-    Landing,
-    /// Low on battery: flying to a UGV and landing on its deck.
-    Rendezvous,
-    /// Down (on the floor or a UGV's deck), motors stopped.
-    Landed,
-}
-
-impl FlightPhase {
-    /// The text spelling (`taking_off`, ...).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            FlightPhase::Ground => "ground",
-            FlightPhase::TakingOff => "taking_off",
-            FlightPhase::Flying => "flying",
-            FlightPhase::Holding => "holding",
-            FlightPhase::Landing => "landing",
-            FlightPhase::Rendezvous => "rendezvous",
-            FlightPhase::Landed => "landed",
-        }
-    }
-
-    /// On the floor or a deck: `ground` or `landed`.
-    pub fn is_down(self) -> bool {
-        matches!(self, FlightPhase::Ground | FlightPhase::Landed)
-    }
-}
-
-/// Why an agent is not ready to take off (its telemetry's `not_ready`).
-/// Text formats spell it `no_state`, `not_settled`, `battery_low`,
-/// `link_poor`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NotReady {
-    /// No fresh state of its own robot.
-    NoState,
-    /// The robot's position estimate has not settled (its
-    /// [`RobotState::settled`] is false).
-    NotSettled,
-    /// The battery is below the low fraction.
-    BatteryLow,
-    /// The link quality is below the agent's bound.
-    LinkPoor,
-}
-
-impl NotReady {
-    /// The text spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            NotReady::NoState => "no_state",
-            NotReady::NotSettled => "not_settled",
-            NotReady::BatteryLow => "battery_low",
-            NotReady::LinkPoor => "link_poor",
-        }
-    }
 }
 
 /// An agent's published pose. Key: `pose/<id>`.
@@ -363,130 +288,6 @@ pub struct Estop {
     /// [`MAX_STRING_BYTES`](crate::limits::MAX_STRING_BYTES) bytes of UTF-8.
     #[serde(deserialize_with = "bounded::text")]
     pub reason: String,
-}
-
-/// One control step of one agent, every term separately. Key:
-/// `telemetry/<id>`.
-///
-/// The terms are accelerations for a UAV and velocities for a UGV (the
-/// law's output), world frame.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Telemetry {
-    /// Sender, sequence, stamp.
-    pub header: Header,
-    /// The mode of the command this step produced.
-    pub mode: CmdMode,
-    /// Formation gradient term `c1α Σ φ_α n_ij`.
-    pub grad: [f64; 3],
-    /// Velocity consensus term `c2α Σ a_ij (p_j − p_i)`.
-    pub cons: [f64; 3],
-    /// Integral term `c3α ∫ e_i dt`.
-    pub int: [f64; 3],
-    /// Obstacle (β) term.
-    pub beta: [f64; 3],
-    /// Navigation (γ) term.
-    pub gamma: [f64; 3],
-    /// Orientation (δ) term.
-    pub delta: [f64; 3],
-    /// Sum of the terms, before limits.
-    pub total: [f64; 3],
-    /// The output after limits (saturation, geofence).
-    pub u: [f64; 3],
-    /// The safety filter's correction of the velocity setpoint (m/s):
-    /// what it changed of the law's command; zero when it did not act.
-    pub safe: [f64; 3],
-    /// The safety filter found no command meeting every constraint and
-    /// braked the robot.
-    pub safety_infeasible: bool,
-    /// The neighbours used this step, at most
-    /// [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS).
-    #[serde(deserialize_with = "bounded::neighbours")]
-    pub neighbours: Vec<AgentId>,
-    /// Time since the previous step started, microseconds.
-    pub loop_period_us: u32,
-    /// Time this step took to compute, microseconds.
-    pub compute_us: u32,
-    /// Samples dropped so far, for any reason: the sum of `drops`.
-    pub dropped_samples: u64,
-    /// UGVs: the assignment this step followed, by its epoch (fencing makes
-    /// it non-decreasing); `None` for UAVs and before the first one.
-    pub assignment: Option<AssignmentRef>,
-    /// Every sample this agent dropped so far, per reason and claimed
-    /// sender, at most [`MAX_DROP_ROWS`](crate::limits::MAX_DROP_ROWS) rows
-    /// (the last rows sum the senders past the bound per reason).
-    #[serde(deserialize_with = "bounded::drops")]
-    pub drops: Vec<DropCount>,
-    /// The flight phase after this step.
-    pub phase: FlightPhase,
-    /// The robot's battery fraction, `[0, 1]`, as its last state said.
-    pub battery: Option<f64>,
-    /// The robot's link quality, `[0, 1]`, as its last state said.
-    pub link: Option<f64>,
-    /// Why it could not take off now, sorted, each reason once; empty:
-    /// ready.
-    #[serde(deserialize_with = "bounded::not_ready")]
-    pub not_ready: Vec<NotReady>,
-}
-
-/// What the mission station tells robots to do with their flight.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum FlightOrder {
-    /// Climb vertically to `height_m` (world z, metres), then fly.
-    Takeoff {
-        /// The take-off height, metres, `> 0`.
-        height_m: f64,
-    },
-    /// Descend vertically to the floor and stop.
-    Land,
-    /// Keep the current position.
-    Hold,
-    /// Leave `holding` for the phase held from.
-    Resume,
-}
-
-impl FlightOrder {
-    /// `takeoff`, `land`, `hold` or `resume`.
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            FlightOrder::Takeoff { .. } => "takeoff",
-            FlightOrder::Land => "land",
-            FlightOrder::Hold => "hold",
-            FlightOrder::Resume => "resume",
-        }
-    }
-}
-
-/// A flight order from the mission station. Key: `flight`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Flight {
-    /// Sender, sequence, stamp.
-    pub header: Header,
-    /// What to do.
-    pub order: FlightOrder,
-    /// The robots it is for, ids strictly ascending, at most
-    /// [`MAX_NEIGHBOURS`](crate::limits::MAX_NEIGHBOURS); empty: the whole
-    /// fleet.
-    #[serde(deserialize_with = "bounded::roster")]
-    pub ids: Vec<AgentId>,
-    /// Take off even when the agent is not ready (the station checked, or
-    /// the operator overrode it).
-    pub force: bool,
-}
-
-impl Flight {
-    /// Whether it is for `id`.
-    pub fn applies_to(&self, id: &str) -> bool {
-        self.ids.is_empty() || self.ids.iter().any(|i| i.as_str() == id)
-    }
-}
-
-/// Which assignment: its term and leader (the fencing epoch).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct AssignmentRef {
-    /// The election term.
-    pub term: u64,
-    /// The leader that computed it.
-    pub leader: AgentId,
 }
 
 /// The simbridge's lockstep clock. Key: `sim/clock`.

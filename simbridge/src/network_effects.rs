@@ -400,6 +400,7 @@ mod tests {
                 ..Default::default()
             },
             drops: Vec::new(),
+            flight: None,
             checks: Vec::new(),
             all_checks_passed: true,
             series: Default::default(),

@@ -642,3 +642,80 @@ fn a_run_whose_record_is_out_of_proportion_is_refused() {
         "{err}"
     );
 }
+
+/// `[[mission]]`, `[battery]` and `[flight]`: a bad entry is refused before
+/// anything runs, naming the field and the value.
+#[test]
+fn bad_flight_operations_are_refused_naming_the_field() {
+    let fence = "[limits.uav]\ngeofence = { min = [-5.0, -5.0, 0.0], max = [5.0, 5.0, 2.0] }\n";
+    let cases: &[(String, &str)] = &[
+        (
+            "[[mission]]\nat_s = -1.0\ncommand = \"land\"\n".into(),
+            "FILE: mission[0].at_s = -1: must be >= 0",
+        ),
+        (
+            "[[mission]]\nat_s = 0.5\ncommand = \"land\"\nids = [\"uav9\"]\n".into(),
+            "FILE: mission[0].ids[0] = \"uav9\": not an agent of the fleet",
+        ),
+        (
+            format!("{fence}[[mission]]\nat_s = 0.1\ncommand = \"takeoff\"\nheight_m = 3.0\n"),
+            "FILE: mission[0].height_m = 3: outside the UAVs' geofence z range [0, 2]",
+        ),
+        (
+            "[[mission]]\nat_s = 0.1\ncommand = \"takeoff\"\n".into(),
+            "FILE: mission[0].height_m: command = \"takeoff\" needs height_m",
+        ),
+        (
+            "[[mission]]\nat_s = 0.1\ncommand = \"land\"\nheight_m = 1.0\n".into(),
+            "FILE: mission[0].height_m: not used by command = Land",
+        ),
+        (
+            "[[mission]]\nat_s = 5.0\ncommand = \"hold\"\n".into(),
+            "FILE: mission[0].at_s = 5: at or after the end of the run (1 s)",
+        ),
+        (
+            "[battery]\nuav_endurance_s = 100.0\nlow_fraction = 1.5\n".into(),
+            "FILE: battery.low_fraction = 1.5: must be a fraction in [0, 1]",
+        ),
+        (
+            "[battery]\nuav_endurance_s = 0.0\n".into(),
+            "FILE: battery.uav_endurance_s = 0: must be > 0",
+        ),
+        (
+            "[flight]\nclimb_m_s = -0.5\n".into(),
+            "FILE: flight.climb_m_s = -0.5: must be > 0 and at most 1e4",
+        ),
+    ];
+    for (extra, expected) in cases {
+        assert_refused(&format!("{BASE_HEADER}{ONE_UAV}{extra}"), expected);
+    }
+    // A starting battery outside [0, 1], and one without [battery].
+    let agent = |b: &str| {
+        format!(
+            "{BASE_HEADER}[[agents]]\nid = \"uav1\"\nkind = \"uav\"\nq = [0.0, 0.0, 0.0]\nbattery = {b}\n"
+        )
+    };
+    assert_refused(
+        &format!("{}[battery]\nuav_endurance_s = 60.0\n", agent("1.2")),
+        "FILE: agents[0].battery = 1.2: must be a fraction in [0, 1]",
+    );
+    let (msg, _) = refused(&agent("0.5"));
+    assert!(msg.contains("agents[0].battery"), "{msg}");
+}
+
+/// A valid schedule resolves in tick order, with every UAV's battery full
+/// unless its file says otherwise.
+#[test]
+fn a_mission_schedule_resolves_in_tick_order() {
+    let text = format!(
+        "{BASE_HEADER}{ONE_UAV}[battery]\nuav_endurance_s = 60.0\n\
+         [[mission]]\nat_s = 0.5\ncommand = \"land\"\n\
+         [[mission]]\nat_s = 0.1\ncommand = \"takeoff\"\nheight_m = 1.0\nids = [\"uav1\"]\n"
+    );
+    let (_dir, path) = common::write_temp("ok.toml", &text);
+    let s = Scenario::load(&path).unwrap();
+    let ticks: Vec<u64> = s.mission().iter().map(|m| m.tick).collect();
+    assert_eq!(ticks, vec![5, 25]);
+    assert_eq!(s.agents()[0].battery, Some(1.0));
+    assert_eq!(s.flight().low_battery, 0.2);
+}

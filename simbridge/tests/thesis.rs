@@ -26,6 +26,7 @@ use flockmesh_simbridge::{simulate, Run, Scenario};
 /// Every scenario file; [`every_scenario_file_is_tested`] keeps this list
 /// equal to the folder's contents.
 const FILES: &[&str] = &[
+    "ops-takeoff-rendezvous-land.toml",
     "6.1.1.1-free-formation.toml",
     "6.1.1.2-free-formation-noisy.toml",
     "6.1.2-formation-orientation.toml",
@@ -234,6 +235,7 @@ scenario_tests! {
     product_b_2_2_pentagon_turns_to_its_reference => "product-B.2.2-orientation.toml",
     product_coord_groups_stay_apart_for_ten_minutes => "product-coord-3ugv-12uav.toml",
     product_6_1_3_square_flocks_to_the_goal => "product-6.1.3-formation-flocking.toml",
+    ops_the_fleet_takes_off_and_lands_one_on_its_ugv => "ops-takeoff-rendezvous-land.toml",
 }
 
 #[test]

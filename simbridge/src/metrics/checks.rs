@@ -102,5 +102,33 @@ pub fn evaluate(expect: &ExpectSpec, m: &Metrics) -> Vec<Check> {
             bound,
         ));
     }
+    if let Some(bound) = expect.same_kind_distance_min_m {
+        let closest = [&m.safety.closest_uav_pair, &m.safety.closest_ugv_pair]
+            .into_iter()
+            .flatten()
+            .map(|p| p.min_distance_m)
+            .reduce(f64::min);
+        checks.push(check(
+            "same_kind_distance_min_m",
+            "min(safety.closest_uav_pair, safety.closest_ugv_pair)",
+            closest,
+            ">=",
+            bound,
+        ));
+    }
+    if let Some(bound) = expect.uavs_not_landed_final_max {
+        // Without flight phases every UAV counts as in the air.
+        let up = match &m.flight {
+            Some(f) => f.uavs.iter().filter(|u| !u.final_phase.is_down()).count(),
+            None => usize::MAX,
+        };
+        checks.push(check(
+            "uavs_not_landed_final_max",
+            "flight.uavs[] not down",
+            (up != usize::MAX).then_some(up as f64),
+            "<=",
+            bound,
+        ));
+    }
     checks
 }

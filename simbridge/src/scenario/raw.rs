@@ -457,4 +457,10 @@ pub struct RawExpect {
     pub ugv_cluster_error_final_max_m: Option<f64>,
     /// Lower bound on the minimum inter-agent distance over the run (m).
     pub min_inter_agent_distance_min_m: Option<f64>,
+    /// Lower bound on the closest pair of one kind (UAV–UAV, UGV–UGV)
+    /// over the run (m).
+    pub same_kind_distance_min_m: Option<f64>,
+    /// Upper bound on the UAVs not down (on the ground or landed) at the
+    /// end.
+    pub uavs_not_landed_final_max: Option<f64>,
 }

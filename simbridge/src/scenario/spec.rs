@@ -387,4 +387,10 @@ pub struct ExpectSpec {
     /// Minimum inter-agent distance over the run ≥ this (m).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub min_inter_agent_distance_min_m: Option<f64>,
+    /// The closest pair of one kind over the run ≥ this (m).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub same_kind_distance_min_m: Option<f64>,
+    /// UAVs not down at the end ≤ this.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uavs_not_landed_final_max: Option<f64>,
 }

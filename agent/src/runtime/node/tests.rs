@@ -3,146 +3,14 @@
 
 use std::time::Duration;
 
-use flockmesh_schemas::{
-    encode, AgentId, CmdMode, Estop, Goal, Header, Keys, Message, Pose, RobotKind as WireKind,
-    RobotState, Setpoint, SimClock, Stamp,
-};
+use flockmesh_schemas::{encode, CmdMode, Goal, Header, RobotKind as WireKind, RobotState, Stamp};
 
+use super::test_support::*;
 use super::*;
 use crate::law::{Neighbour, Vec3};
 use crate::runtime::failsafe::Mode;
 use crate::safety::{Other, SafetyView};
 use crate::step::StepInput;
-
-const UNIX0: u64 = 1_700_000_000_000_000_000;
-
-fn at(ms: u64) -> Now {
-    Now {
-        mono: Duration::from_millis(ms),
-        unix_nanos: UNIX0 + ms * 1_000_000,
-    }
-}
-
-fn id(s: &str) -> AgentId {
-    AgentId::new(s).unwrap()
-}
-
-fn keys() -> Keys {
-    Keys::new(&"t".parse().unwrap())
-}
-
-fn realtime(extra: &str) -> Node {
-    let toml = format!(
-        "id = \"uav1\"\nkind = \"uav\"\nfleet = \"t\"\nrate_hz = 50.0\n\
-         hold_after_s = 0.5\nstop_after_s = 2.0\n{extra}\n[limits]\nmax_speed = 1.0\n"
-    );
-    Node::new(AgentConfig::from_toml(&toml).unwrap(), at(0)).unwrap()
-}
-
-fn lockstep(extra: &str) -> Node {
-    let toml = format!(
-        "id = \"uav1\"\nkind = \"uav\"\nfleet = \"t\"\ntiming = \"lockstep\"\n\
-         lockstep_timeout_s = 5.0\n{extra}\n[limits]\nmax_speed = 1.0\n"
-    );
-    Node::new(AgentConfig::from_toml(&toml).unwrap(), at(0)).unwrap()
-}
-
-fn input<M: Message>(source: Source, key: String, msg: &M) -> Input {
-    Input::Sample {
-        source,
-        key,
-        bytes: encode(msg).unwrap(),
-    }
-}
-
-fn state(seq: u64, stamp: Stamp, q: [f64; 3]) -> Input {
-    let s = RobotState {
-        header: Header::new(id("uav1"), seq, stamp),
-        kind: WireKind::Uav,
-        q,
-        p: [0.0; 3],
-        yaw_rad: 0.0,
-        yaw_rate_rad_s: 0.0,
-        battery: None,
-        link: None,
-        settled: true,
-    };
-    input(Source::State, keys().robot_state(&id("uav1")), &s)
-}
-
-fn pose_msg(who: &str, seq: u64, stamp: Stamp, q: [f64; 3]) -> Pose {
-    Pose {
-        header: Header::new(id(who), seq, stamp),
-        kind: WireKind::Uav,
-        q,
-        p: [0.0; 3],
-        yaw_rad: 0.0,
-        phase: flockmesh_schemas::FlightPhase::Flying,
-    }
-}
-
-fn pose(who: &str, seq: u64, stamp: Stamp, q: [f64; 3]) -> Input {
-    input(
-        Source::Pose,
-        keys().pose(&id(who)),
-        &pose_msg(who, seq, stamp, q),
-    )
-}
-
-fn clock(tick: u64, roster: &[&str]) -> Input {
-    let c = SimClock {
-        header: Header::new(id("simbridge"), tick + 1, Stamp::Tick(tick)),
-        tick,
-        dt_s: 0.02,
-        t_s: tick as f64 * 0.02,
-        roster: roster.iter().map(|r| id(r)).collect(),
-    };
-    input(Source::Clock, keys().sim_clock(), &c)
-}
-
-fn estop(engaged: bool, seq: u64) -> Input {
-    let e = Estop {
-        header: Header::new(id("station"), seq, Stamp::UnixNanos(seq)),
-        engaged,
-        reason: "test".into(),
-    };
-    input(Source::Estop, keys().estop(), &e)
-}
-
-/// One line per output: what a reader of the log would want to see.
-fn brief(outs: &[Output]) -> Vec<String> {
-    outs.iter()
-        .map(|o| match o {
-            Output::Pose(p) => format!("pose #{} {:?}", p.header.seq, p.header.stamp),
-            Output::Telemetry(t) => format!(
-                "telemetry #{} {:?} neighbours {:?}",
-                t.header.seq,
-                t.mode,
-                t.neighbours.iter().map(AgentId::as_str).collect::<Vec<_>>()
-            ),
-            Output::Assignment(a) => format!("assignment {:?} by {}", a.header.stamp, a.leader),
-            Output::Command(c) => format!("cmd #{} {:?} tick {}", c.header.seq, c.mode, c.tick),
-            Output::Event(Event::ModeChange(t)) => format!("mode {:?} -> {:?}", t.from, t.to),
-            Output::Event(e) => format!("{e:?}"),
-        })
-        .collect()
-}
-
-fn strings(v: &[&str]) -> Vec<String> {
-    v.iter().map(|s| (*s).to_owned()).collect()
-}
-
-fn world_velocity(outs: &[Output]) -> [f64; 3] {
-    outs.iter()
-        .find_map(|o| match o {
-            Output::Command(c) => match c.setpoint {
-                Setpoint::Velocity { world, .. } => Some(world),
-                _ => None,
-            },
-            _ => None,
-        })
-        .expect("a velocity command")
-}
 
 #[test]
 fn a_realtime_step_publishes_pose_then_telemetry_then_command() {

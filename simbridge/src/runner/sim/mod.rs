@@ -26,7 +26,7 @@ use std::sync::Arc;
 
 use flockmesh_agent::coupling::{self, UgvCoupling, UgvStepInputs};
 use flockmesh_agent::flight::{Flight, Guidance, Surroundings};
-use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef, Terms};
+use flockmesh_agent::law::{Goal, Neighbour, Obstacle, OrientationRef};
 use flockmesh_agent::safety::SafetyView;
 use flockmesh_agent::step::{Controller, ControllerState, RobotKind, StepInput};
 use flockmesh_coordinator::clustering::{
@@ -51,6 +51,9 @@ use crate::scenario::{
 
 mod begin;
 mod local;
+mod output;
+
+pub use output::AgentOutput;
 
 /// The clustering configuration of `scenario` (`None` without `[ugv]`):
 /// the pure runner's clusterer, and in mesh runs every UGV agent's, so an
@@ -238,69 +241,6 @@ pub struct TickPlan {
     pub flight_orders: Vec<crate::scenario::MissionAction>,
     /// `[[mission]]` estop (`Some(true)`) or clear at this tick.
     pub estop: Option<bool>,
-}
-
-/// What one agent's control step produced at one tick, whoever ran it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct AgentOutput {
-    /// Every control term.
-    pub terms: Terms,
-    /// The command after limits.
-    pub u: Vec3,
-    /// The world-frame velocity setpoint the plant takes (m/s).
-    pub world_velocity: Vec3,
-    /// Ids of the neighbours the law used.
-    pub neighbours: Vec<Arc<str>>,
-    /// The safety filter's correction of the velocity setpoint (m/s).
-    pub safe: Vec3,
-    /// The filter found no command meeting every constraint: the robot
-    /// braked.
-    pub infeasible: bool,
-    /// Motors off (a Stop command: on the floor, on a deck, stopped):
-    /// the battery does not drain.
-    pub stopped: bool,
-    /// The robot's flight phase after this step (`None`: not known, the
-    /// telemetry did not arrive).
-    pub phase: Option<FlightPhase>,
-}
-
-impl AgentOutput {
-    /// No command: zero terms, zero velocity (an empty UGV cluster, or a
-    /// mesh agent whose command did not arrive).
-    pub fn hold() -> Self {
-        AgentOutput {
-            terms: Terms::default(),
-            u: Vec3::zeros(),
-            world_velocity: Vec3::zeros(),
-            neighbours: Vec::new(),
-            safe: Vec3::zeros(),
-            infeasible: false,
-            stopped: false,
-            phase: None,
-        }
-    }
-
-    /// Motors off: on the floor or a deck (a Stop command).
-    pub fn idle() -> Self {
-        AgentOutput {
-            stopped: true,
-            ..Self::hold()
-        }
-    }
-
-    /// The output of one control step.
-    pub fn of_step(out: flockmesh_agent::step::StepOutput) -> Self {
-        AgentOutput {
-            terms: out.terms,
-            u: out.u,
-            world_velocity: out.command.world_velocity,
-            neighbours: out.neighbours_used,
-            safe: out.safety.correction,
-            infeasible: out.safety.infeasible,
-            stopped: false,
-            phase: None,
-        }
-    }
 }
 
 impl<'s> Simulation<'s> {

@@ -86,5 +86,19 @@ pub(super) fn expect(
             has.agents >= 2,
             "needs at least 2 agents",
         )?,
+        same_kind_distance_min_m: check(
+            "same_kind_distance_min_m",
+            raw.same_kind_distance_min_m,
+            false,
+            has.agents >= 2,
+            "needs at least 2 agents",
+        )?,
+        uavs_not_landed_final_max: check(
+            "uavs_not_landed_final_max",
+            raw.uavs_not_landed_final_max,
+            false,
+            has.uavs >= 1,
+            "needs at least one UAV",
+        )?,
     })
 }
