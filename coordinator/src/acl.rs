@@ -13,10 +13,11 @@
 //! | party (certificate CN) | may |
 //! |---|---|
 //! | anyone on a TLS/QUIC link | subscribe, query, watch liveliness in the fleet |
-//! | `mission` | put `goal`, `obstacles`, `obstacle/*`, `estop` (engage and clear) |
+//! | `mission` | put `goal`, `obstacles`, `obstacle/*`, `estop` (engage and clear), `flight` |
+//! | `mocap` (the motion-capture bridge) | put `mocap/*` |
 //! | robot `<id>` (its agent) | put its own `pose/<id>`, `pose/*/*/<id>`, `telemetry/<id>`, `robot/<id>/cmd`; declare its `alive/<id>` token; serve and answer queries on its `pose/<id>` and its replicas of `goal`, `obstacles` |
 //! | a UGV `<id>` in addition | declare `coord/candidate/<id>`; put, serve and answer `coord/assignment` |
-//! | `<id>.bridge` (the robot's driver) | put `robot/<id>/state` |
+//! | `<id>.bridge` (the robot's driver) | put `robot/<id>/state`; subscribe to its `mocap/<id>` (stated although `anyone` covers it, so narrowing the read rule keeps it) |
 //! | `ground` (the ground station) | declare `coord/candidate/<ground id>`; put `coord/assignment` |
 //!
 //! and everything in the fleet may leave this node (egress) to a TLS/QUIC
@@ -30,6 +31,10 @@ use serde_json::{json, Value};
 
 /// The certificate name of the mission station.
 pub const MISSION_CN: &str = "mission";
+
+/// The certificate name of the motion-capture bridge (the only party that
+/// may publish `mocap/*`).
+pub const MOCAP_CN: &str = "mocap";
 
 /// The certificate name of the ground station (its router, and the
 /// coordinator candidate it runs).
@@ -92,6 +97,7 @@ impl FleetRoles {
             let party = match id.as_str() {
                 MISSION_CN => "mission station",
                 GROUND_CN => "ground station",
+                MOCAP_CN => "motion-capture bridge",
                 _ => continue,
             };
             return Err(AclError::Reserved {
@@ -200,9 +206,11 @@ pub fn access_control(roles: &FleetRoles) -> Result<Value, AclError> {
                 keys.obstacles(),
                 keys.all_obstacles(),
                 keys.estop(),
+                keys.flight(),
             ],
         )],
     );
+    block.party(MOCAP_CN, &[("put", &["put"], vec![keys.all_mocap()])]);
     let robots = roles
         .ugvs
         .iter()
@@ -232,7 +240,10 @@ pub fn access_control(roles: &FleetRoles) -> Result<Value, AclError> {
         );
         block.party(
             &bridge_cn(id),
-            &[("put", &["put"], vec![keys.robot_state(id)])],
+            &[
+                ("put", &["put"], vec![keys.robot_state(id)]),
+                ("mocap", &["declare_subscriber"], vec![keys.mocap(id)]),
+            ],
         );
     }
     if let Some(ground) = &roles.ground {
@@ -325,6 +336,7 @@ mod tests {
             granted(&block, "mission", "put"),
             [
                 format!("{p}/estop"),
+                format!("{p}/flight"),
                 format!("{p}/goal"),
                 format!("{p}/obstacle/*"),
                 format!("{p}/obstacles"),
@@ -357,6 +369,11 @@ mod tests {
             [format!("{p}/robot/uav1/state")]
         );
         assert_eq!(
+            granted(&block, "uav1.bridge", "declare_subscriber"),
+            [format!("{p}/mocap/uav1")]
+        );
+        assert_eq!(granted(&block, "mocap", "put"), [format!("{p}/mocap/*")]);
+        assert_eq!(
             granted(&block, "ground", "liveliness_token"),
             [format!("{p}/coord/candidate/zz-ground")]
         );
@@ -364,11 +381,15 @@ mod tests {
             granted(&block, "ground", "put"),
             [format!("{p}/coord/assignment")]
         );
-        // Nobody may put the simulation clock or another robot's state.
-        for cn in ["mission", "uav1", "ugv1", "uav1.bridge", "ground"] {
+        // Nobody may put the simulation clock or another robot's state;
+        // only the mission station gives flight orders, only the mocap
+        // bridge measures.
+        for cn in ["mission", "uav1", "ugv1", "uav1.bridge", "ground", "mocap"] {
             let puts = granted(&block, cn, "put");
             assert!(!puts.iter().any(|k| k.contains("sim/clock")), "{cn}");
             assert!(!puts.iter().any(|k| k.ends_with("/state")) || cn == "uav1.bridge");
+            assert!(!puts.iter().any(|k| k.ends_with("/flight")) || cn == "mission");
+            assert!(!puts.iter().any(|k| k.contains("/mocap/")) || cn == "mocap");
         }
         assert_eq!(block["default_permission"], "deny");
     }
@@ -391,6 +412,9 @@ mod tests {
             err.contains("\"mission\"") && err.contains("mission station"),
             "{err}"
         );
+        let mut r = roles();
+        r.uavs.push(id("mocap"));
+        assert!(access_control(&r).is_err());
         let mut r = roles();
         r.ugvs.clear();
         r.uavs.clear();

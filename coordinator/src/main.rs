@@ -11,6 +11,8 @@
 //! flockmesh-coordinator ... obstacles clear
 //! flockmesh-coordinator ... estop [--reason TEXT]
 //! flockmesh-coordinator ... clear
+//! flockmesh-coordinator ... takeoff --height H [--max-height M] [--ids ID,..] [--wait-s S] [--force]
+//! flockmesh-coordinator ... land|hold|resume [--ids ID,..]
 //! flockmesh-coordinator ... status [--json]
 //! flockmesh-coordinator ... watch
 //! flockmesh-coordinator ... candidate --id ID [--period-s S] [--rule stable|thesis]
@@ -30,6 +32,14 @@
 //! [`GET_TIMEOUT`]), edit it and publish the whole set with a higher seq.
 //! `clear` releases an engaged emergency stop.
 //!
+//! `takeoff`, `land`, `hold` and `resume` publish a `Flight` order for the
+//! `--ids` given or the whole fleet. `takeoff` first listens to the fleet
+//! (`alive/*` tokens, `telemetry/*`, `pose/**` for the robots' kinds) for at
+//! most `--wait-s`, ending early once every expected agent has reported,
+//! and publishes nothing, exiting non-zero, unless every UAV it is for is
+//! ready ([`mission::flight::readiness`]); `--force` skips the check and
+//! tells the agents to skip theirs.
+//!
 //! Zenoh's `put` returns once the sample is queued, not sent; the command
 //! waits [`FLUSH_WAIT`] before closing so the sample leaves the process (a
 //! documented sleep: Zenoh 1.10 has no stable "flush" call).
@@ -39,14 +49,15 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-use flockmesh_coordinator::mission::{self, GoalSpec, WaypointPlan};
+use flockmesh_coordinator::mission::{self, flight, GoalSpec, WaypointPlan};
 use flockmesh_coordinator::net::ZenohArgs;
 use flockmesh_schemas::{
-    decode, encode, AgentId, FleetName, Header, Keys, Message, Obstacles, Stamp,
+    decode, encode, AgentId, FleetName, FlightOrder, Header, Keys, Message, Obstacles, Stamp,
 };
 use zenoh::qos::CongestionControl;
 
 mod observe;
+mod preflight;
 
 /// How long `obstacles add/remove` wait for the fleet's current set.
 const GET_TIMEOUT: Duration = Duration::from_secs(1);
@@ -57,7 +68,7 @@ const FLUSH_WAIT: Duration = Duration::from_millis(200);
 #[command(
     name = "flockmesh-coordinator",
     version,
-    about = "Flockmesh mission station: goals, obstacles, emergency stop, and the coordinator's status"
+    about = "Flockmesh mission station: goals, obstacles, flight orders (take-off, land, hold, resume), emergency stop, and the fleet's status"
 )]
 struct Cli {
     #[command(flatten)]
@@ -89,8 +100,19 @@ enum Command {
     },
     /// Release the emergency stop.
     Clear,
+    /// Take off to --height: first check that every UAV it is for is ready
+    /// (telemetry: settled estimate, battery, link); refuse, listing who is
+    /// not ready and why, unless --force.
+    Takeoff(TakeoffArgs),
+    /// Land: descend vertically to the floor and stop the motors.
+    Land(FlightTarget),
+    /// Hold: keep the current position (a UAV in the air, a UGV on the spot).
+    Hold(FlightTarget),
+    /// Resume: leave a hold for the phase held from.
+    Resume(FlightTarget),
     /// Print the coordination once: candidates, leader, term, assignment
-    /// and its age, what each UGV follows, inconsistencies.
+    /// and its age, what each UGV follows, inconsistencies; each agent's
+    /// flight phase, battery and link.
     Status {
         /// Print JSON instead of text.
         #[arg(long)]
@@ -125,7 +147,8 @@ enum Command {
     },
     /// Print the fleet's Zenoh access control (JSON5) for a router's or
     /// every peer's config: default deny, then by certificate name — only
-    /// `mission` sends goal, obstacles, estop and clear; only the UGVs and
+    /// `mission` sends goal, obstacles, estop, clear and flight orders; only
+    /// `mocap` publishes motion capture; only the UGVs and
     /// the ground station stand for election and publish assignments; each
     /// robot's agent publishes only its own pose, telemetry and command;
     /// only its bridge (`<id>.bridge`) its state. Opens no session.
@@ -181,6 +204,36 @@ struct GoalArgs {
     /// their times come; the command exits after the last.
     #[arg(long, value_name = "FILE", conflicts_with = "position")]
     waypoints: Option<PathBuf>,
+}
+
+/// Who a flight order is for.
+#[derive(Debug, clap::Args)]
+struct FlightTarget {
+    /// The robots the order is for, comma-separated [default: the whole
+    /// fleet].
+    #[arg(long, value_delimiter = ',', value_name = "ID,..")]
+    ids: Option<Vec<String>>,
+}
+
+#[derive(Debug, clap::Args)]
+struct TakeoffArgs {
+    /// Take-off height, world z (m), > 0.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    height: f64,
+    /// The geofence's top (m): refuse a --height above it.
+    #[arg(long, value_name = "M", allow_hyphen_values = true)]
+    max_height: Option<f64>,
+    /// How long to wait for the agents' telemetry before deciding (s); ends
+    /// early once every expected agent (the --ids, or every alive agent)
+    /// has reported.
+    #[arg(long, default_value_t = 2.0, value_name = "S")]
+    wait_s: f64,
+    /// Take off even when agents are not ready (no check here, and the
+    /// agents skip theirs; the geofence still holds).
+    #[arg(long)]
+    force: bool,
+    #[command(flatten)]
+    target: FlightTarget,
 }
 
 #[derive(Debug, Subcommand)]
@@ -360,6 +413,13 @@ async fn run(cli: Cli) -> Result<()> {
         ),
         Replace(Vec<flockmesh_schemas::Obstacle>),
         Estop(bool, String),
+        Flight(FlightOrder, Vec<AgentId>),
+        Takeoff {
+            height_m: f64,
+            ids: Vec<AgentId>,
+            wait: Duration,
+            force: bool,
+        },
     }
     let plan = match cli.command {
         Command::Goal(g) => match (g.position, g.waypoints) {
@@ -404,6 +464,17 @@ async fn run(cli: Cli) -> Result<()> {
             Plan::Estop(true, reason)
         }
         Command::Clear => Plan::Estop(false, String::new()),
+        Command::Takeoff(t) => Plan::Takeoff {
+            height_m: flight::takeoff_height(t.height, t.max_height)?,
+            ids: flight::flight_ids(t.target.ids.as_deref())?,
+            wait: positive_seconds("--wait-s", t.wait_s)?,
+            force: t.force,
+        },
+        Command::Land(t) => Plan::Flight(FlightOrder::Land, flight::flight_ids(t.ids.as_deref())?),
+        Command::Hold(t) => Plan::Flight(FlightOrder::Hold, flight::flight_ids(t.ids.as_deref())?),
+        Command::Resume(t) => {
+            Plan::Flight(FlightOrder::Resume, flight::flight_ids(t.ids.as_deref())?)
+        }
         Command::Status { .. }
         | Command::Watch { .. }
         | Command::Candidate { .. }
@@ -445,6 +516,31 @@ async fn run(cli: Cli) -> Result<()> {
         Plan::Estop(engaged, reason) => {
             let msg = mission::estop_message(header(&sender, None), engaged, &reason);
             put(&session, &keys.estop(), &msg).await?;
+        }
+        Plan::Flight(order, ids) => {
+            let msg = flight::flight_message(header(&sender, None), order, ids, false);
+            put(&session, &keys.flight(), &msg).await?;
+        }
+        Plan::Takeoff {
+            height_m,
+            ids,
+            wait,
+            force,
+        } => {
+            if !force {
+                let report = preflight::check(&session, &keys, &ids, wait).await?;
+                if !report.go() {
+                    let _ = session.close().await;
+                    anyhow::bail!(
+                        "take-off refused, nothing published (--force to override):\n{}",
+                        report.render().trim_end()
+                    );
+                }
+                eprint!("take-off: every agent ready\n{}", report.render());
+            }
+            let order = FlightOrder::Takeoff { height_m };
+            let msg = flight::flight_message(header(&sender, None), order, ids, force);
+            put(&session, &keys.flight(), &msg).await?;
         }
     }
     tokio::time::sleep(FLUSH_WAIT).await;

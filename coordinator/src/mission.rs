@@ -1,9 +1,11 @@
 //! The mission station's pure parts: command-line values into wire messages.
 //!
-//! `flockmesh-coordinator goal|obstacles|estop|clear` is how an operator
-//! steers a running fleet. Everything it decides without the network lives
-//! here, so it can be tested without a session: parsing `x,y,z` values,
-//! building [`Goal`], [`Obstacles`] and [`Estop`] messages, reading the
+//! `flockmesh-coordinator goal|obstacles|estop|clear|takeoff|land|hold|resume`
+//! is how an operator steers a running fleet. Everything it decides without
+//! the network lives here, so it can be tested without a session: parsing
+//! `x,y,z` values, building [`Goal`], [`Obstacles`] and [`Estop`] messages
+//! (and, in [`flight`], the flight orders and the take-off readiness
+//! check), reading the
 //! waypoint and obstacle files, scheduling waypoints, and editing an
 //! obstacle set (the binary `get`s the fleet's current set, edits it here,
 //! and publishes the whole set again, so add and remove compose across
@@ -18,125 +20,17 @@
 use std::path::Path;
 
 use flockmesh_schemas::{
-    AgentId, Estop, Goal, Header, IdError, Obstacle, ObstacleId, Obstacles, OrientationRef, Shape,
-    Stamp, Waypoint,
+    AgentId, Estop, Goal, Header, Obstacle, ObstacleId, Obstacles, OrientationRef, Shape, Stamp,
+    Waypoint,
 };
 use serde::Deserialize;
 
 mod bounds;
+mod error;
+pub mod flight;
 pub use bounds::number_text;
 use bounds::{direction, position, radius, velocity};
-
-/// Why a mission command could not be built. Messages name the argument
-/// (or file field) and the offending value.
-#[derive(Debug, thiserror::Error)]
-pub enum MissionError {
-    /// A vector argument is not three comma-separated finite numbers.
-    #[error("{arg}: expected three comma-separated finite numbers x,y,z, got {value:?}")]
-    BadVector {
-        /// The argument or field, e.g. `--position`.
-        arg: String,
-        /// The value given.
-        value: String,
-    },
-    /// A number is not finite or out of its range.
-    #[error("{arg}: {value} is invalid: {why}")]
-    BadNumber {
-        /// The argument or field.
-        arg: String,
-        /// The value given.
-        value: f64,
-        /// What is wrong with it.
-        why: &'static str,
-    },
-    /// A finite value past the protocol's physical bounds
-    /// (`flockmesh_schemas::limits`): a goal at 1e160 m.
-    #[error("{arg}: {value} is out of bounds: {why}")]
-    OutOfBounds {
-        /// The argument or field.
-        arg: String,
-        /// The value given.
-        value: String,
-        /// The bound it breaks, named.
-        why: String,
-    },
-    /// An id is not a valid agent or obstacle id.
-    #[error("{arg}: {source}")]
-    BadId {
-        /// The argument or field.
-        arg: String,
-        /// Why the id is refused.
-        source: IdError,
-    },
-    /// A file could not be read.
-    #[error("reading {path}: {source}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The IO error.
-        source: std::io::Error,
-    },
-    /// A file is not valid TOML of the expected shape.
-    #[error("parsing {path}: {message}")]
-    Parse {
-        /// The file.
-        path: String,
-        /// The TOML error, with its location.
-        message: String,
-    },
-    /// Waypoint times do not start at `>= 0` or do not strictly increase.
-    #[error("waypoints[{index}].t_s: {t_s} must be >= 0 and greater than the previous waypoint's")]
-    WaypointOrder {
-        /// Index in the file.
-        index: usize,
-        /// Its time.
-        t_s: f64,
-    },
-    /// A waypoint file with no waypoints.
-    #[error("{path}: no [[waypoints]] entries")]
-    NoWaypoints {
-        /// The file.
-        path: String,
-    },
-    /// An obstacle entry lacks a field its kind needs.
-    #[error("obstacles[{index}] ({id}): kind {kind:?} needs field {field:?}")]
-    MissingField {
-        /// Index in the file.
-        index: usize,
-        /// The obstacle id.
-        id: String,
-        /// The kind.
-        kind: String,
-        /// The missing field.
-        field: &'static str,
-    },
-    /// An obstacle entry has a field its kind does not use.
-    #[error("obstacles[{index}] ({id}): kind {kind:?} does not take field {field:?}")]
-    ExtraField {
-        /// Index in the file.
-        index: usize,
-        /// The obstacle id.
-        id: String,
-        /// The kind.
-        kind: String,
-        /// The field given.
-        field: &'static str,
-    },
-    /// Two obstacles with the same id in one set.
-    #[error("obstacles: id {id:?} appears twice")]
-    DuplicateObstacle {
-        /// The id.
-        id: String,
-    },
-    /// `obstacles remove --id` names an obstacle the fleet does not hold.
-    #[error("--id: no obstacle {id:?} in the current set (holds: {held:?})")]
-    NoSuchObstacle {
-        /// The id asked for.
-        id: String,
-        /// The ids the set holds.
-        held: Vec<String>,
-    },
-}
+pub use error::MissionError;
 
 /// Parses `x,y,z` (spaces allowed) into finite numbers; `arg` names the
 /// argument in the error.

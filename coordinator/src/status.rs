@@ -37,6 +37,19 @@ pub struct FollowView {
     pub leader: Option<String>,
 }
 
+/// One agent's flight, from its latest telemetry.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AgentView {
+    /// Its flight phase (`ground`, `flying`, ...).
+    pub phase: &'static str,
+    /// Its robot's battery fraction, if the robot reports one.
+    pub battery: Option<f64>,
+    /// Its robot's link quality, if known.
+    pub link: Option<f64>,
+    /// Why it could not take off now (`battery_low`, ...); empty: ready.
+    pub not_ready: Vec<&'static str>,
+}
+
 /// The status report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct FleetStatus {
@@ -47,6 +60,8 @@ pub struct FleetStatus {
     /// Per UGV (by telemetry sender; UGVs are the senders with an
     /// assignment field or listed in a cluster).
     pub following: BTreeMap<String, FollowView>,
+    /// Every agent that sent telemetry: its phase, battery and link.
+    pub agents: BTreeMap<String, AgentView>,
     /// Inconsistencies, each a sentence; empty when all is well.
     pub problems: Vec<String>,
 }
@@ -111,6 +126,20 @@ impl FleetStatus {
                 );
             }
         }
+        let agents = latest
+            .iter()
+            .map(|(id, t)| {
+                (
+                    id.to_string(),
+                    AgentView {
+                        phase: t.phase.as_str(),
+                        battery: t.battery,
+                        link: t.link,
+                        not_ready: t.not_ready.iter().map(|n| n.as_str()).collect(),
+                    },
+                )
+            })
+            .collect();
         let candidates: Vec<String> = candidates.iter().cloned().collect();
         let mut problems = Vec::new();
         if candidates.is_empty() {
@@ -145,6 +174,7 @@ impl FleetStatus {
             candidates,
             assignment,
             following,
+            agents,
             problems,
         }
     }
@@ -185,6 +215,28 @@ impl FleetStatus {
                 _ => "nothing yet".to_owned(),
             };
             let _ = writeln!(s, "follows     {ugv:<12} {what}");
+        }
+        if !self.agents.is_empty() {
+            let _ = writeln!(
+                s,
+                "agent        {:<11} {:>7} {:>5}  not ready",
+                "phase", "battery", "link"
+            );
+        }
+        let fraction = |v: Option<f64>| v.map_or("-".to_owned(), |x| format!("{x:.2}"));
+        for (id, a) in &self.agents {
+            let _ = writeln!(
+                s,
+                "  {id:<10} {:<11} {:>7} {:>5}  {}",
+                a.phase,
+                fraction(a.battery),
+                fraction(a.link),
+                if a.not_ready.is_empty() {
+                    "-".to_owned()
+                } else {
+                    a.not_ready.join(",")
+                }
+            );
         }
         if self.problems.is_empty() {
             let _ = writeln!(s, "ok");
@@ -270,6 +322,13 @@ mod tests {
         assert!((a.age_s.unwrap() - 0.5).abs() < 1e-9);
         assert_eq!(s.following.len(), 2, "UAVs are not listed");
         assert!(s.render().contains("leader      ugv1 (term 2)"));
+        assert_eq!(s.agents.len(), 3, "every telemetry sender has a row");
+        assert!(
+            s.render()
+                .contains("  uav1       flying            -     -  -"),
+            "{}",
+            s.render()
+        );
     }
 
     #[test]

@@ -7,10 +7,12 @@
 # OUT_DIR/ground.pem, ground.key  the ground station's router: CN "ground",
 #                                 subjectAltName GROUND_HOST, localhost, 127.0.0.1
 # OUT_DIR/<id>.pem, <id>.key      one per robot id (its agent) and for
-#                                 "mission" (the mission station) and any
+#                                 "mission" (the mission station), "mocap"
+#                                 (the motion-capture bridge) and any
 #                                 other party (e.g. "observer"): CN = the
 #                                 name, which access control matches
-# OUT_DIR/<id>.bridge.pem, .key   one per robot id other than "mission":
+# OUT_DIR/<id>.bridge.pem, .key   one per robot id other than "mission"
+#                                 and "mocap":
 #                                 its bridge (the robot driver), CN
 #                                 "<id>.bridge", the only party that may
 #                                 publish robot/<id>/state
@@ -23,7 +25,7 @@
 # openssl. Existing files are never overwritten.
 set -euo pipefail
 if [ $# -lt 3 ]; then
-  echo "usage: $0 OUT_DIR GROUND_HOST ID... (robot ids, 'mission', other parties)" >&2
+  echo "usage: $0 OUT_DIR GROUND_HOST ID... (robot ids, 'mission', 'mocap', other parties)" >&2
   exit 2
 fi
 out=$1; host=$2; shift 2
@@ -66,7 +68,7 @@ for id in "$@"; do
   sign "$id" "$id" "extendedKeyUsage=clientAuth,serverAuth" \
     "subjectAltName=DNS:$id,DNS:localhost,IP:127.0.0.1"
   made+=("$id")
-  if [ "$id" != mission ]; then
+  if [ "$id" != mission ] && [ "$id" != mocap ]; then
     sign "$id.bridge" "$id.bridge" "extendedKeyUsage=clientAuth,serverAuth" \
       "subjectAltName=DNS:localhost,IP:127.0.0.1"
     made+=("$id.bridge")

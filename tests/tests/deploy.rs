@@ -202,7 +202,13 @@ fn the_systemd_units_run_what_they_say() {
     cmd.arg("check-config").args(&args);
     let out = run(cmd, TIMEOUT).unwrap();
     assert!(out.status.success(), "{}", describe(&out));
-    for file in ["flockmesh-agent@.service", "flockmesh-ground.service"] {
+    for file in [
+        "flockmesh-agent@.service",
+        "flockmesh-ground.service",
+        "flockmesh-ugv-bridge@.service",
+        "flockmesh-crazyflie-bridge.service",
+        "flockmesh-mocap-bridge.service",
+    ] {
         let text =
             std::fs::read_to_string(workspace_root().join("deploy/systemd").join(file)).unwrap();
         for must in [
@@ -213,6 +219,29 @@ fn the_systemd_units_run_what_they_say() {
             assert!(text.contains(must), "{file} lacks {must}");
         }
     }
+    // The UGV bridge unit runs the repo's script (installed under
+    // /opt/flockmesh) with flags it knows: `--help` after them exits 0.
+    let ugv = std::fs::read_to_string(
+        workspace_root().join("deploy/systemd/flockmesh-ugv-bridge@.service"),
+    )
+    .unwrap();
+    let exec: Vec<String> = ugv
+        .lines()
+        .find_map(|l| l.strip_prefix("ExecStart="))
+        .unwrap()
+        .split_whitespace()
+        .map(|a| {
+            a.replace("/opt/flockmesh", &workspace_root().display().to_string())
+                .replace("%i", "ugv1")
+                .replace("${SERIAL}", "/dev/null")
+        })
+        .filter(|a| !a.starts_with('$'))
+        .collect();
+    assert_eq!(exec[0], "/usr/bin/python3");
+    let mut cmd = std::process::Command::new("python3");
+    cmd.args(&exec[1..]).arg("--help");
+    let out = run(cmd, TIMEOUT).unwrap();
+    assert!(out.status.success(), "{}", describe(&out));
     // The ground unit's command line parses (`--help` after it would
     // exit 0 only if every flag before it is known).
     let ground =

@@ -52,6 +52,7 @@ const PURE: &[&str] = &[
     "coordinator/src/clustering",
     "coordinator/src/election.rs",
     "coordinator/src/exposure.rs",
+    "coordinator/src/mission",
     "coordinator/src/service.rs",
     "schemas/src",
     "simbridge/src/model",

@@ -53,6 +53,17 @@ pub(super) fn velocity(arg: &str, v: [f64; 3]) -> Result<[f64; 3], MissionError>
 
 /// A radius: finite, > 0 and at most `limits::MAX_LENGTH_M`.
 pub(super) fn radius(arg: &str, r: f64) -> Result<f64, MissionError> {
+    length(arg, r)
+}
+
+/// A take-off height (m, world z): finite, > 0 and at most
+/// `limits::MAX_LENGTH_M`, what the wire accepts for `height_m`.
+pub(super) fn height(arg: &str, h: f64) -> Result<f64, MissionError> {
+    length(arg, h)
+}
+
+/// A length: finite, > 0 and at most `limits::MAX_LENGTH_M`.
+fn length(arg: &str, r: f64) -> Result<f64, MissionError> {
     if !(r.is_finite() && r > 0.0) {
         return Err(MissionError::BadNumber {
             arg: arg.to_string(),
