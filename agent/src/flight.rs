@@ -166,6 +166,10 @@ pub enum Guidance {
     /// Fly this world velocity (m/s), through the safety filter and the
     /// limits, instead of the law.
     Velocity(Vec3),
+    /// The same, descending to land: the geofence's floor does not stop
+    /// it (the fence keeps a flying robot in its box; a landing robot is
+    /// going below it, to the floor or a deck).
+    Land(Vec3),
     /// Motors off, no motion (on the floor or a deck).
     Idle,
 }
@@ -459,7 +463,7 @@ impl Flight {
         }
         let mut v = (target - q) * g;
         v.z = v.z.clamp(-self.params.descend_m_s, self.params.climb_m_s);
-        Guidance::Velocity(v)
+        Guidance::Land(v)
     }
 
     /// Leaves the formation for the nearest UGV heard (ties: the smaller
@@ -670,7 +674,7 @@ mod tests {
         assert_eq!(f.phase(), P::Landing);
         assert_eq!(
             f.step(&alone(v(1.0, 1.0, 1.0), None)).0,
-            Guidance::Velocity(v(0.0, 0.0, -0.3))
+            Guidance::Land(v(0.0, 0.0, -0.3))
         );
         let (g, c) = f.step(&alone(v(1.0, 1.0, 0.02), None));
         assert_eq!(g, Guidance::Idle);

@@ -287,10 +287,15 @@ impl Controller {
     /// kept, the stored setpoint is the result (so the law, once it runs
     /// again, starts from the velocity flown). On error the state is not
     /// advanced.
+    ///
+    /// `landing`: the geofence's lower z bound does not stop a descent
+    /// (a landing robot is going to the floor, below a fence that keeps
+    /// flying robots up).
     pub fn guided(
         &mut self,
         input: &StepInput,
         v_nom: Vec3,
+        landing: bool,
         dt: f64,
     ) -> Result<StepOutput, LawError> {
         let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
@@ -308,7 +313,14 @@ impl Controller {
             }
         }
         self.limits.validate()?;
-        let fence = self.limits.geofence.as_ref();
+        let lowered = self.limits.geofence.as_ref().map(|f| Geofence {
+            min: Vec3::new(f.min.x, f.min.y, f64::NEG_INFINITY),
+            max: f.max,
+        });
+        let fence = match landing {
+            true => lowered.as_ref(),
+            false => self.limits.geofence.as_ref(),
+        };
         let v_nom = saturate(v_nom, self.limits.max_speed);
         let own = safety::Own {
             kind: self.kind,

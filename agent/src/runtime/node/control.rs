@@ -333,7 +333,7 @@ impl Node {
             q_r: Vec3::from(g.q_r),
             p_r: Vec3::from(g.p_r),
         });
-        if let Guidance::Velocity(v) = guidance {
+        if let Guidance::Velocity(v) | Guidance::Land(v) = guidance {
             let input = StepInput {
                 id: self.config.id.as_str(),
                 q,
@@ -349,7 +349,8 @@ impl Node {
                     obstacle_velocities: &velocities,
                 },
             };
-            return match self.controller.guided(&input, v, dt) {
+            let landing = matches!(guidance, Guidance::Land(_));
+            return match self.controller.guided(&input, v, landing, dt) {
                 Ok(out) => Some(out),
                 Err(e) => {
                     self.step_failed(e.to_string());

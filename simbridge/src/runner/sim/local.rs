@@ -108,7 +108,7 @@ impl<'s> Simulation<'s> {
                     };
                     let out = match guidance {
                         Guidance::Law => agent.controller.step(&input, dt),
-                        Guidance::Velocity(v) => agent.controller.guided(
+                        Guidance::Velocity(v) | Guidance::Land(v) => agent.controller.guided(
                             &StepInput {
                                 neighbours: &[],
                                 goal: None,
@@ -120,6 +120,7 @@ impl<'s> Simulation<'s> {
                                 ..input
                             },
                             v,
+                            matches!(guidance, Guidance::Land(_)),
                             dt,
                         ),
                         Guidance::Idle => {
@@ -140,7 +141,7 @@ impl<'s> Simulation<'s> {
                         .filter(|(a, _)| *a != i)
                         .map(|(_, o)| *o)
                         .collect();
-                    if let Guidance::Velocity(v) = guidance {
+                    if let Guidance::Velocity(v) | Guidance::Land(v) = guidance {
                         // Holding (an order, or a UAV landing on its deck).
                         let agent = &mut self.agents[i];
                         let input = StepInput {
@@ -160,7 +161,7 @@ impl<'s> Simulation<'s> {
                         };
                         let out = agent
                             .controller
-                            .guided(&input, v, dt)
+                            .guided(&input, v, false, dt)
                             .map_err(|e| fail(&agent.id, e))?;
                         let out = AgentOutput::of_step(out);
                         outputs.push(self.finish_output(i, out));
