@@ -9,11 +9,13 @@ several Crazyflies over one radio.
     python3 clients/python/crazyflie_bridge.py --sim 10 --connect tcp/127.0.0.1:7447
     python3 clients/python/crazyflie_bridge.py --sim-ids uav1,uav2 --sim-start uav2=1,0,0 ...
 
-The session follows flockmesh_session's rule: mutual TLS with a bridge
-certificate (the fleet's access control lets only `<id>.bridge` publish
-robot/<id>/state, so one process for several robots needs a certificate
-each of them admits), or a loopback endpoint, or --lab for a plain endpoint
-off loopback.
+The session follows flockmesh_session's rule: mutual TLS with the robot's
+bridge certificate, or a loopback endpoint, or --lab for a plain endpoint
+off loopback. The fleet's access control lets only `<id>.bridge` publish
+robot/<id>/state, so for several robots give `{id}` in the certificate
+paths (`--tls-cert certs/{id}.bridge.pem --tls-key certs/{id}.bridge.key`):
+each robot then gets a Zenoh session of its own with its own certificate,
+over the one radio.
 
 Per robot, at 50 Hz:
 
@@ -564,6 +566,24 @@ def robots_from(args):
     return {rid: None for rid in ids}, starts, batteries
 
 
+def session_configs(ids, args):
+    """Each robot's Zenoh configuration. With `{id}` in --tls-cert and
+    --tls-key (e.g. certs/{id}.bridge.pem) every robot gets a session of
+    its own with its own bridge certificate, the only one the fleet's
+    access control lets put its robot/<id>/state; otherwise they share
+    one. Raises Refused or ValueError naming the option."""
+    cert, key = args.tls_cert or "", args.tls_key or ""
+    if ("{id}" in cert) != ("{id}" in key):
+        raise ValueError("--tls-cert and --tls-key: give {id} in both or in neither")
+    out = {}
+    for rid in ids:
+        per = argparse.Namespace(**vars(args))
+        per.tls_cert = cert.replace("{id}", rid) or None
+        per.tls_key = key.replace("{id}", rid) or None
+        out[rid] = flockmesh_session.session_config(args.connect, args.listen, per)[0]
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(
         description=__doc__.split("\n")[0],
@@ -616,7 +636,7 @@ def main() -> int:
         return 2
     try:
         uris, starts, batteries = robots_from(args)
-        conf, _kind = flockmesh_session.session_config(args.connect, args.listen, args)
+        confs = session_configs(sorted(uris), args)
     except (ValueError, flockmesh_session.Refused) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -628,10 +648,16 @@ def main() -> int:
 
     prefix = f"flockmesh/{wire.WIRE_VERSION}/{args.fleet}"
     lock = threading.Lock()
-    session = zenoh.open(zenoh.Config.from_json5(json.dumps(conf)))
+    sessions = {}  # one per distinct configuration
+    session_of = {}
+    for rid in sorted(uris):
+        key = json.dumps(confs[rid], sort_keys=True)
+        if key not in sessions:
+            sessions[key] = zenoh.open(zenoh.Config.from_json5(key))
+        session_of[rid] = sessions[key]
     declared = []
 
-    def subscribe(key, handler):
+    def subscribe(session, key, handler):
         def callback(sample):
             payload = sample.payload.to_bytes()
             with lock:
@@ -640,9 +666,10 @@ def main() -> int:
 
     pubs = {}
     for robot in robots:
-        subscribe(f"{prefix}/robot/{robot.id}/cmd", robot.on_cmd)
+        session = session_of[robot.id]
+        subscribe(session, f"{prefix}/robot/{robot.id}/cmd", robot.on_cmd)
         if robot.mocap is not None:
-            subscribe(f"{prefix}/mocap/{robot.id}", robot.on_mocap)
+            subscribe(session, f"{prefix}/mocap/{robot.id}", robot.on_mocap)
         pubs[robot.id] = session.declare_publisher(f"{prefix}/robot/{robot.id}/state")
         declared.append(pubs[robot.id])
 
@@ -673,7 +700,8 @@ def main() -> int:
             robot.cf.stop_motors()
         for d in declared:
             d.undeclare()
-        session.close()
+        for session in sessions.values():
+            session.close()
         radio.close()
     summary = {"robots": {r.id: r.summary() for r in robots}}
     if len(robots) == 1:

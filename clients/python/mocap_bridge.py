@@ -28,6 +28,8 @@ battery and link unknown, settled=True. `--state-for IDS` also publishes
 `robot/<id>/state` (sender `<id>`) for robots without a bridge of their own
 (a UGV that only carries markers); the fleet's access control lets only
 `<id>.bridge` put that key, so this session then needs that certificate.
+Under mutual TLS the certificate must also be let put `mocap/*`, which the
+access control coordinator/src/acl.rs generates does not grant yet.
 
 Lost bodies and the failsafe chain. A body not seen for --lost-after-s
 (default 0.2 s) is reported lost once (a JSON line on stderr) and its
