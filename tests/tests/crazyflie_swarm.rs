@@ -64,10 +64,16 @@ fn drive(
 ) {
     let deadline = Instant::now() + timeout;
     while !done() {
-        assert!(Instant::now() < deadline, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         *seq += 1;
         for (key, sender, mode, vz) in plan {
-            session.put(key.as_str(), cmd(sender, *seq, *mode, *vz)).wait().unwrap();
+            session
+                .put(key.as_str(), cmd(sender, *seq, *mode, *vz))
+                .wait()
+                .unwrap();
         }
         std::thread::sleep(Duration::from_millis(20));
     }
@@ -122,7 +128,11 @@ fn one_bridge_flies_ten_stand_ins_each_on_its_own_commands() {
     for (k, rid) in ids.iter().enumerate() {
         let s = &start[rid];
         let k = k as f64;
-        assert_eq!(s.q, [0.5 * (k % 5.0), 0.5 * (k / 5.0).floor(), 0.0], "{rid}: {s:?}");
+        assert_eq!(
+            s.q,
+            [0.5 * (k % 5.0), 0.5 * (k / 5.0).floor(), 0.0],
+            "{rid}: {s:?}"
+        );
         assert!(s.settled, "{rid}: {s:?}");
         assert_eq!(s.link, Some(1.0), "{rid}: {s:?}");
         let want = if rid == "uav3" { 0.5 } else { 1.0 };
@@ -141,18 +151,35 @@ fn one_bridge_flies_ten_stand_ins_each_on_its_own_commands() {
     }
     plan.push((robot_cmd("uav6"), "uav1", CmdMode::Track, 1.0));
     let mut seq = 0;
-    drive(&session, &plan, &mut seq, Duration::from_secs(60), "uav1..uav5 at 0.6 m", || {
-        let l = latest(&states);
-        ids[..5].iter().all(|rid| l[rid].q[2] > 0.6)
-    });
+    drive(
+        &session,
+        &plan,
+        &mut seq,
+        Duration::from_secs(60),
+        "uav1..uav5 at 0.6 m",
+        || {
+            let l = latest(&states);
+            ids[..5].iter().all(|rid| l[rid].q[2] > 0.6)
+        },
+    );
     let flying = latest(&states);
     for rid in &ids[5..] {
-        assert_eq!(flying[rid].q[2], 0.0, "{rid} left the floor: {:?}", flying[rid]);
-        assert_eq!(flying[rid].battery, start[rid].battery, "{rid}'s motors ran");
+        assert_eq!(
+            flying[rid].q[2], 0.0,
+            "{rid} left the floor: {:?}",
+            flying[rid]
+        );
+        assert_eq!(
+            flying[rid].battery, start[rid].battery,
+            "{rid}'s motors ran"
+        );
     }
     for rid in &ids[..5] {
         let (before, now) = (start[rid].battery.unwrap(), flying[rid].battery.unwrap());
-        assert!(now < before - 1e-3, "{rid}: the battery did not drain: {before} -> {now}");
+        assert!(
+            now < before - 1e-3,
+            "{rid}: the battery did not drain: {before} -> {now}"
+        );
     }
 
     // Each robot's state came at the bridge's 50 Hz (one loop for all ten).
@@ -171,29 +198,56 @@ fn one_bridge_flies_ten_stand_ins_each_on_its_own_commands() {
     for entry in plan.iter_mut().take(5) {
         entry.2 = CmdMode::Stop;
     }
-    drive(&session, &plan, &mut seq, Duration::from_secs(60), "uav1..uav5 landed", || {
-        let l = latest(&states);
-        ids[..5].iter().all(|rid| l[rid].q[2] < 0.05)
-    });
+    drive(
+        &session,
+        &plan,
+        &mut seq,
+        Duration::from_secs(60),
+        "uav1..uav5 landed",
+        || {
+            let l = latest(&states);
+            ids[..5].iter().all(|rid| l[rid].q[2] < 0.05)
+        },
+    );
     // Landing ends in "landed"; waited for as an event, not a sleep.
-    drive(&session, &plan, &mut seq, Duration::from_secs(20), "motors off", || {
-        let l = latest(&states);
-        ids[..5].iter().all(|rid| l[rid].p == [0.0; 3])
-    });
+    drive(
+        &session,
+        &plan,
+        &mut seq,
+        Duration::from_secs(20),
+        "motors off",
+        || {
+            let l = latest(&states);
+            ids[..5].iter().all(|rid| l[rid].p == [0.0; 3])
+        },
+    );
     bridge.interrupt().unwrap();
     let status = bridge.wait(Duration::from_secs(20)).unwrap();
     assert!(status.success(), "{}", bridge.logs());
     let summary = summary_of(&bridge);
     for rid in &ids[..5] {
-        assert_eq!(events_of(&summary, rid), ["takeoff", "landing", "landed"], "{summary}");
-        assert_eq!(summary["robots"][rid]["events"][1]["reason"], "Stop command");
+        assert_eq!(
+            events_of(&summary, rid),
+            ["takeoff", "landing", "landed"],
+            "{summary}"
+        );
+        assert_eq!(
+            summary["robots"][rid]["events"][1]["reason"],
+            "Stop command"
+        );
     }
     for rid in &ids[5..] {
         assert!(events_of(&summary, rid).is_empty(), "{rid}: {summary}");
     }
     let refused = &summary["robots"]["uav6"]["refused"]["not from this robot's agent"];
-    assert!(refused.as_u64().unwrap() > 10, "uav6 refused uav1's orders: {summary}");
-    assert!(summary["robots"]["uav7"]["refused"].as_object().unwrap().is_empty());
+    assert!(
+        refused.as_u64().unwrap() > 10,
+        "uav6 refused uav1's orders: {summary}"
+    );
+    assert!(summary["robots"]["uav7"]["refused"]
+        .as_object()
+        .unwrap()
+        .is_empty());
 }
 
 /// The mocap chain: mocap_bridge.py replays cf1 (uav1) moving along x and
@@ -226,7 +280,10 @@ fn the_bridge_publishes_mocap_positions_and_unsettles_a_lost_body() {
         (l.len() == 2).then_some(l)
     })
     .unwrap_or_else(|e| panic!("{e}\n{}", bridge.logs()));
-    assert!(!before["uav1"].settled && !before["uav2"].settled, "{before:?}");
+    assert!(
+        !before["uav1"].settled && !before["uav2"].settled,
+        "{before:?}"
+    );
 
     // 4 s at 100 Hz; cf1 only for t < 2 s.
     let mut text = String::new();
@@ -260,7 +317,10 @@ fn the_bridge_publishes_mocap_positions_and_unsettles_a_lost_body() {
     })
     .unwrap_or_else(|e| panic!("{e}\n{}\n{}", bridge.logs(), mocap.logs()));
     let uav1 = &tracked["uav1"];
-    assert!(uav1.q[0] < 2.4 && uav1.q[1] == 1.0 && uav1.q[2] == 0.0, "{uav1:?}");
+    assert!(
+        uav1.q[0] < 2.4 && uav1.q[1] == 1.0 && uav1.q[2] == 0.0,
+        "{uav1:?}"
+    );
     let uav2 = &tracked["uav2"];
     assert!(uav2.settled && uav2.q == [-1.0, -1.0, 0.0], "{uav2:?}");
 
@@ -270,14 +330,25 @@ fn the_bridge_publishes_mocap_positions_and_unsettles_a_lost_body() {
         (!l["uav1"].settled).then_some(l)
     })
     .unwrap_or_else(|e| panic!("{e}\n{}\n{}", bridge.logs(), mocap.logs()));
-    assert!(lost["uav2"].settled, "uav2 lost with uav1: {:?}", lost["uav2"]);
+    assert!(
+        lost["uav2"].settled,
+        "uav2 lost with uav1: {:?}",
+        lost["uav2"]
+    );
     // Where the estimate was last told (cf1's last frame at t = 1.99 s).
-    assert!((lost["uav1"].q[0] - 2.398).abs() < 1e-6, "{:?}", lost["uav1"]);
+    assert!(
+        (lost["uav1"].q[0] - 2.398).abs() < 1e-6,
+        "{:?}",
+        lost["uav1"]
+    );
 
     let status = mocap.wait(Duration::from_secs(60)).unwrap();
     assert!(status.success(), "{}", mocap.logs());
     let mocap_summary = summary_of(&mocap);
-    assert_eq!(mocap_summary["bodies"]["uav1"]["lost"], true, "{mocap_summary}");
+    assert_eq!(
+        mocap_summary["bodies"]["uav1"]["lost"], true,
+        "{mocap_summary}"
+    );
     bridge.interrupt().unwrap();
     let status = bridge.wait(Duration::from_secs(20)).unwrap();
     assert!(status.success(), "{}", bridge.logs());

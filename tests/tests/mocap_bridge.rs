@@ -34,7 +34,10 @@ fn replay() -> String {
                 r#""cf2": {"pos": [-1.0, 0.0, 0.5], "quat": [1.0, 0.0, 0.0, 0.0]}"#.to_string(),
             );
         }
-        text.push_str(&format!(r#"{{"t": {t:?}, "bodies": {{{}}}}}"#, bodies.join(", ")));
+        text.push_str(&format!(
+            r#"{{"t": {t:?}, "bodies": {{{}}}}}"#,
+            bodies.join(", ")
+        ));
         text.push('\n');
     }
     text
@@ -70,7 +73,14 @@ fn the_mocap_bridge_publishes_mapped_bodies_and_reports_a_lost_one() {
         .arg(&replay_path)
         .arg("--map")
         .arg(&map_path)
-        .args(["--fleet", "lab", "--connect", &endpoint, "--status-s", "0.5"]);
+        .args([
+            "--fleet",
+            "lab",
+            "--connect",
+            &endpoint,
+            "--status-s",
+            "0.5",
+        ]);
     let mut bridge = Process::spawn(cmd, dir.path(), "mocap", None).unwrap();
     // The replay's end is the event; a minute bounds it on a busy machine.
     let status = bridge.wait(Duration::from_secs(60)).unwrap();
@@ -96,7 +106,10 @@ fn the_mocap_bridge_publishes_mapped_bodies_and_reports_a_lost_one() {
 
     // The capture rate: in the summary and in the status lines on stderr.
     let rate = summary["rate_hz"].as_f64().unwrap();
-    assert!((30.0..=150.0).contains(&rate), "100 Hz replay, rate {rate}: {summary}");
+    assert!(
+        (30.0..=150.0).contains(&rate),
+        "100 Hz replay, rate {rate}: {summary}"
+    );
     let stderr = std::fs::read_to_string(&bridge.stderr).unwrap();
     let statuses: Vec<serde_json::Value> = stderr
         .lines()
@@ -105,12 +118,16 @@ fn the_mocap_bridge_publishes_mapped_bodies_and_reports_a_lost_one() {
         .map(|v| v["status"].clone())
         .collect();
     assert!(
-        statuses.iter().any(|s| s["rate_hz"].as_f64().unwrap() > 30.0
-            && s["body_rate_hz"]["uav1"].as_f64().unwrap() > 30.0),
+        statuses
+            .iter()
+            .any(|s| s["rate_hz"].as_f64().unwrap() > 30.0
+                && s["body_rate_hz"]["uav1"].as_f64().unwrap() > 30.0),
         "no status line with the capture rate:\n{stderr}"
     );
     assert!(
-        statuses.iter().any(|s| s["lost"] == serde_json::json!(["uav2"])),
+        statuses
+            .iter()
+            .any(|s| s["lost"] == serde_json::json!(["uav2"])),
         "no status line lists uav2 as lost:\n{stderr}"
     );
     assert!(
@@ -138,7 +155,11 @@ fn the_mocap_bridge_publishes_mapped_bodies_and_reports_a_lost_one() {
     let uav1 = of("uav1");
     let uav2 = of("uav2");
     let ugv1 = of("ugv1");
-    assert!(uav1.len() >= 280, "{} mocap/uav1 samples of 300", uav1.len());
+    assert!(
+        uav1.len() >= 280,
+        "{} mocap/uav1 samples of 300",
+        uav1.len()
+    );
     assert!(
         (90..=100).contains(&uav2.len()),
         "{} mocap/uav2 samples of 100",
@@ -146,7 +167,10 @@ fn the_mocap_bridge_publishes_mapped_bodies_and_reports_a_lost_one() {
     );
     for (_, s) in uav1.iter().chain(&uav2).chain(&ugv1) {
         assert_eq!(s.header.sender.as_str(), "mocap");
-        assert!(s.settled && s.battery.is_none() && s.link.is_none(), "{s:?}");
+        assert!(
+            s.settled && s.battery.is_none() && s.link.is_none(),
+            "{s:?}"
+        );
     }
     assert!(ugv1.iter().all(|(_, s)| s.kind == RobotKind::Ugv));
     assert!(uav1.iter().all(|(_, s)| s.kind == RobotKind::Uav));
@@ -199,21 +223,27 @@ fn the_mocap_bridge_refuses_a_bad_map_and_a_missing_source() {
             .args(extra)
             .output()
             .unwrap();
-        (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
     };
     let (code, err) = run(r#"{"cf1": "uav1"}"#, &[]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("--type") && err.contains("--replay"), "{err}");
     let (code, err) = run(r#"{"cf1": "not an id"}"#, &["--replay", "x"]);
     assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("cf1") && err.contains("not a Flockmesh id"), "{err}");
-    let (code, err) = run(r#"{"cf1": {"id": "uav1", "colour": "red"}}"#, &["--replay", "x"]);
-    assert_eq!(code, Some(2), "{err}");
-    assert!(err.contains("cf1"), "{err}");
+    assert!(
+        err.contains("cf1") && err.contains("not a Flockmesh id"),
+        "{err}"
+    );
     let (code, err) = run(
-        r#"{"cf1": "uav1", "cf2": "uav1"}"#,
+        r#"{"cf1": {"id": "uav1", "colour": "red"}}"#,
         &["--replay", "x"],
     );
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("cf1"), "{err}");
+    let (code, err) = run(r#"{"cf1": "uav1", "cf2": "uav1"}"#, &["--replay", "x"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("uav1"), "{err}");
 }
