@@ -709,7 +709,7 @@ mod tests {
         };
         assert!(w.x > 0.0 && w.y > 0.0, "{w:?}");
         // Over its deck: down onto it, and landed there.
-        let Guidance::Velocity(w) = f.step(&at(v(1.0, 1.0, 0.5))).0 else {
+        let Guidance::Land(w) = f.step(&at(v(1.0, 1.0, 0.5))).0 else {
             panic!()
         };
         assert!(w.z < 0.0);

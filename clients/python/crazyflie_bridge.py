@@ -118,7 +118,10 @@ class SimCrazyflie:
     """A stand-in Crazyflie: integrates hover setpoints with a 0.1 s lag."""
 
     def __init__(self, q0, battery=1.0, endurance_s=420.0):
+        # `q` is where the stand-in truly is; `estimate` what its estimator
+        # says (the truth, until an external position replaces it).
         self.q = list(q0)
+        self.estimate = None
         self.v = [0.0, 0.0, 0.0]
         self.yaw = 0.0
         self.yaw_rate = 0.0
@@ -145,14 +148,16 @@ class SimCrazyflie:
         self.yaw_rate = 0.0
 
     def send_extpos(self, q, yaw=None):
-        # The stand-in's estimator trusts the external position fully.
-        self.q = list(q)
+        # The stand-in's estimator trusts the external position fully; the
+        # stand-in itself flies on (a camera frame is a little behind it).
+        self.estimate = list(q)
         if yaw is not None:
             self.yaw = yaw
         self.extpos_count += 1
 
     def state(self):
-        return self.q, self.v, self.yaw, self.yaw_rate
+        q = self.estimate if self.estimate is not None else self.q
+        return q, self.v, self.yaw, self.yaw_rate
 
     def vbat(self):
         return battery_volts(self.charge)
@@ -168,18 +173,42 @@ class SimCrazyflie:
 
 
 class SimRadio:
-    """A stand-in radio with several stand-in Crazyflies."""
+    """A stand-in radio with several stand-in Crazyflies. With
+    `truth_out`, every step also writes where each stand-in truly is, as
+    a motion-capture frame (the mocap bridge's --replay FILE --follow
+    format, body `<prefix><id>`): a stand-in flying room for the motion
+    capture path."""
 
-    def __init__(self, starts, batteries=None, endurance_s=420.0):
+    def __init__(self, starts, batteries=None, endurance_s=420.0, truth_out=None,
+                 prefix="cf-"):
         batteries = batteries or {}
         self.crazyflies = {rid: SimCrazyflie(q0, batteries.get(rid, 1.0), endurance_s)
                            for rid, q0 in starts.items()}
+        self.prefix = prefix
+        self.truth = open(truth_out, "w", encoding="utf-8") if truth_out else None  # noqa: SIM115
 
     def crazyflie(self, rid):
         return self.crazyflies[rid]
 
+    def write_truth(self, now):
+        if self.truth is None:
+            return
+        bodies = {f"{self.prefix}{rid}": {"pos": cf.q,
+                                          "quat": [math.cos(cf.yaw / 2), 0.0, 0.0,
+                                                   math.sin(cf.yaw / 2)]}
+                  for rid, cf in self.crazyflies.items()}
+        try:
+            self.truth.write(json.dumps({"t": now, "bodies": bodies}) + "\n")
+            self.truth.flush()
+        except BrokenPipeError:
+            self.truth = None
+
     def close(self):
-        pass
+        if self.truth is not None:
+            try:
+                self.truth.close()
+            except BrokenPipeError:
+                pass
 
 
 class CflibCrazyflie:
@@ -608,6 +637,10 @@ def main() -> int:
                      help="a stand-in's starting charge (default 1.0)")
     sim.add_argument("--sim-endurance-s", type=float, default=420.0,
                      help="motor time that drains a stand-in's battery from full to empty")
+    sim.add_argument("--sim-truth-out", metavar="PATH",
+                     help="write the stand-ins' true poses every step as motion-capture "
+                          "frames (JSON lines; a named pipe for mocap_bridge.py --replay "
+                          "PATH --follow)")
     ap.add_argument("--mocap", action="store_true",
                     help="take mocap/<id> as each Crazyflie's external position and as the "
                          "published one")
@@ -641,7 +674,7 @@ def main() -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if starts is not None:
-        radio = SimRadio(starts, batteries, args.sim_endurance_s)
+        radio = SimRadio(starts, batteries, args.sim_endurance_s, args.sim_truth_out)
     else:
         radio = CflibRadio(uris)
     robots = [Robot(rid, radio.crazyflie(rid), args) for rid in sorted(uris)]
@@ -682,6 +715,8 @@ def main() -> int:
             with lock:
                 states = [(robot.id, robot.step(now, period)) for robot in robots]
                 all_landed = all(r.bridge.landed for r in robots)
+                if isinstance(radio, SimRadio):
+                    radio.write_truth(now)
             for rid, payload in states:
                 pubs[rid].put(payload)
             if args.until_landed and all_landed:

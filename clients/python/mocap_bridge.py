@@ -238,11 +238,17 @@ def mocap_frames(kind, hostname, params):
         yield t, seen
 
 
-def replay_frames(path, speed=1.0):
+def replay_frames(path, speed=1.0, follow=False):
     """Frames from a recorded stream (JSON lines, see the module doc),
-    paced at the recorded times divided by `speed`."""
-    with open(path, encoding="utf-8") as f:
+    paced at the recorded times divided by `speed`; with `follow`, a live
+    stream (a named pipe a stand-in world writes, as cameras would see
+    it): each frame as it arrives, unpaced."""
+    f = open(path, encoding="utf-8")  # noqa: SIM115  (closed below)
+    if follow:
+        lines = ((i, line) for i, line in enumerate(iter(f.readline, ""), 1) if line.strip())
+    else:
         lines = [(i, line) for i, line in enumerate(f, 1) if line.strip()]
+        f.close()
     start = time.monotonic()
     t0 = None
     for number, line in lines:
@@ -257,9 +263,10 @@ def replay_frames(path, speed=1.0):
             raise ValueError(f"{path}:{number}: pos needs 3 numbers, quat 4 (w, x, y, z)")
         t0 = t if t0 is None else t0
         delay = start + (t - t0) / speed - time.monotonic()
-        if delay > 0:
+        if delay > 0 and not follow:
             time.sleep(delay)
         yield t, seen
+    f.close()
 
 
 def parse_params(items):
@@ -286,6 +293,9 @@ def main() -> int:
                      help="extra motioncapture.connect argument, e.g. "
                           "rigid_bodies='cf1(0,0,1,1,0,0,0)' for --type mock (repeatable)")
     src.add_argument("--replay", metavar="FILE", help="a recorded stream (JSON lines)")
+    src.add_argument("--follow", action="store_true",
+                     help="--replay FILE is a live stream (a named pipe): take each frame "
+                          "as it arrives")
     src.add_argument("--replay-speed", type=float, default=1.0,
                      help="replay faster (>1) or slower (<1) than recorded")
     ap.add_argument("--map", required=True, metavar="FILE",
@@ -373,7 +383,7 @@ def main() -> int:
 
     watcher = threading.Thread(target=watch, name="mocap-watch", daemon=True)
     watcher.start()
-    frames = (replay_frames(args.replay, args.replay_speed) if args.replay
+    frames = (replay_frames(args.replay, args.replay_speed, args.follow) if args.replay
               else mocap_frames(args.type, args.hostname, params))
     code = 0
     try:

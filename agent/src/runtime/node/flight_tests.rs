@@ -109,7 +109,7 @@ fn a_take_off_when_not_ready_is_refused_unless_forced() {
     assert!(
         brief(&outs)
             .iter()
-            .any(|l| l.contains("FlightRefused") && l.contains("battery_low")),
+            .any(|l| l.contains("FlightRefused") && l.contains("not_settled")),
         "{:?}",
         brief(&outs)
     );

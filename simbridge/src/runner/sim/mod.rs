@@ -131,6 +131,10 @@ struct SimAgent {
     orders: Vec<(FlightOrder, bool)>,
 }
 
+/// One tick of the delayed view: every agent's measured `(q, p)` and the
+/// phase its pose carried.
+type ViewTick = (Vec<(Vec3, Vec3)>, Vec<FlightPhase>);
+
 /// Per-UGV coupling state.
 struct UgvState {
     /// Index of the UGV in the agent list.
@@ -156,7 +160,7 @@ pub struct Simulation<'s> {
     clustered_once: bool,
     /// Measured `(q, p)` of the last `neighbour_delay_ticks` ticks, oldest
     /// first (the delayed view), with the phases the poses carried.
-    history: std::collections::VecDeque<(Vec<(Vec3, Vec3)>, Vec<FlightPhase>)>,
+    history: std::collections::VecDeque<ViewTick>,
     /// The mission schedule's next entry.
     mission_next: usize,
     /// A `[[mission]]` goal in force (replaces `[goal]`).
