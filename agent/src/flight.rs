@@ -443,6 +443,12 @@ impl Flight {
             (RobotKind::Uav, P::Landing) => self.descend(q, self.anchor, &mut change),
             (RobotKind::Uav, P::Rendezvous) => self.rendezvous_step(at, &mut change),
         };
+        // Two changes in one step (a low battery on the floor: landing,
+        // then landed) report as one, from the first phase to the last.
+        let change = change.map(|c| Change {
+            to: self.phase,
+            ..c
+        });
         (guidance, change)
     }
 

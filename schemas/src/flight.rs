@@ -6,8 +6,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bounded;
+use crate::common::Header;
 use crate::id::AgentId;
-use crate::messages::Header;
 
 /// Where a robot is in its flight (DESIGN §10). Text formats spell it
 /// `ground`, `taking_off`, `flying`, `holding`, `landing`, `rendezvous`,

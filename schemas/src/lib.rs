@@ -50,6 +50,7 @@
 //! ```
 
 mod bounded;
+mod common;
 mod de;
 mod drops;
 mod error;

@@ -4,10 +4,10 @@
 use serde::{Deserialize, Serialize};
 
 use crate::bounded;
+use crate::common::{CmdMode, Header};
 use crate::drops::DropCount;
 use crate::flight::{FlightPhase, NotReady};
 use crate::id::AgentId;
-use crate::messages::{CmdMode, Header};
 
 /// One control step of one agent, every term separately. Key:
 /// `telemetry/<id>`.

@@ -179,8 +179,7 @@ fn ten_crazyflies_take_off_flock_and_land_one_on_its_ugv() {
     ]);
     for (i, id) in ids().iter().enumerate() {
         let q = start_of(i);
-        cf_args.push("--sim-start".into());
-        cf_args.push(format!("{id}={},{},{}", q[0], q[1], q[2]));
+        cf_args.push(format!("--sim-start={id}={},{},{}", q[0], q[1], q[2]));
     }
     let _cf = python(dir.path(), "crazyflies", "crazyflie_bridge.py", &cf_args);
     let map_path = dir.path().join("map.toml");
@@ -202,7 +201,8 @@ fn ten_crazyflies_take_off_flock_and_land_one_on_its_ugv() {
             dir.path(),
             id,
             "ugv_bridge.py",
-            &common(&["--id", id, "--sim", "--start", start]),
+            // `--start=` keeps a negative start from reading as a flag.
+            &common(&["--id", id, "--sim", &format!("--start={start}")]),
         ));
     }
     let mut agents = Vec::new();
@@ -318,6 +318,14 @@ fn ten_crazyflies_take_off_flock_and_land_one_on_its_ugv() {
     assert!(
         end.states.len() > 1000,
         "too few states: {}",
+        end.states.len()
+    );
+    // The figures, for the record (cargo test -- --nocapture).
+    let first = end.states.first().map(|s| s.0).unwrap();
+    eprintln!(
+        "closest UAV pair {closest:.3} m; uav10 landed at {:?}, {:.1} s after the first state; {} states",
+        landed_at.1,
+        landed_at.0.duration_since(first).as_secs_f64(),
         end.states.len()
     );
     drop(ugvs);
