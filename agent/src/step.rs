@@ -252,16 +252,7 @@ impl Controller {
                 (v, v)
             }
         };
-        let own = safety::Own {
-            kind: self.kind,
-            q: input.q,
-            p: input.p,
-            obstacles: input.safety.obstacles.unwrap_or(input.obstacles),
-            fence,
-            max_speed: self.limits.max_speed,
-        };
-        let (v, safety) = safety::filter(&self.safety, &own, &input.safety, v_nom);
-        let world = apply_geofence(v, &input.q, dt, fence);
+        let (world, safety) = self.filter_and_fence(input, v_nom, fence, dt);
         let u = match self.kind {
             RobotKind::Uav => u,
             RobotKind::Ugv => world,
@@ -322,16 +313,7 @@ impl Controller {
             false => self.limits.geofence.as_ref(),
         };
         let v_nom = saturate(v_nom, self.limits.max_speed);
-        let own = safety::Own {
-            kind: self.kind,
-            q: input.q,
-            p: input.p,
-            obstacles: input.safety.obstacles.unwrap_or(input.obstacles),
-            fence,
-            max_speed: self.limits.max_speed,
-        };
-        let (v, safety) = safety::filter(&self.safety, &own, &input.safety, v_nom);
-        let world = apply_geofence(v, &input.q, dt, fence);
+        let (world, safety) = self.filter_and_fence(input, v_nom, fence, dt);
         self.state.velocity_setpoint = world;
         Ok(StepOutput {
             command: Command {
@@ -343,6 +325,26 @@ impl Controller {
             neighbours_used: Vec::new(),
             safety,
         })
+    }
+
+    /// Step 5 of the module docs: the safety filter, then `fence`.
+    fn filter_and_fence(
+        &self,
+        input: &StepInput,
+        v_nom: Vec3,
+        fence: Option<&Geofence>,
+        dt: f64,
+    ) -> (Vec3, SafetyReport) {
+        let own = safety::Own {
+            kind: self.kind,
+            q: input.q,
+            p: input.p,
+            obstacles: input.safety.obstacles.unwrap_or(input.obstacles),
+            fence,
+            max_speed: self.limits.max_speed,
+        };
+        let (v, safety) = safety::filter(&self.safety, &own, &input.safety, v_nom);
+        (apply_geofence(v, &input.q, dt, fence), safety)
     }
 
     /// Motors off: the stored setpoint is zero (a robot on the floor, or
