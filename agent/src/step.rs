@@ -304,14 +304,14 @@ impl Controller {
             }
         }
         self.limits.validate()?;
-        let lowered = self.limits.geofence.as_ref().map(|f| Geofence {
-            min: Vec3::new(f.min.x, f.min.y, f64::NEG_INFINITY),
-            max: f.max,
-        });
-        let fence = match landing {
-            true => lowered.as_ref(),
-            false => self.limits.geofence.as_ref(),
+        let lowered = match (landing, &self.limits.geofence) {
+            (true, Some(f)) => Some(Geofence {
+                min: Vec3::new(f.min.x, f.min.y, f64::NEG_INFINITY),
+                max: f.max,
+            }),
+            _ => None,
         };
+        let fence = lowered.as_ref().or(self.limits.geofence.as_ref());
         let v_nom = saturate(v_nom, self.limits.max_speed);
         let (world, safety) = self.filter_and_fence(input, v_nom, fence, dt);
         self.state.velocity_setpoint = world;

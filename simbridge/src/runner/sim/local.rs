@@ -4,6 +4,12 @@
 use super::*;
 use flockmesh_schemas::FlightPhase;
 
+/// The fleet as the flight phases see it at one tick.
+struct FleetView<'a> {
+    ugvs: &'a [(&'a str, Vec3)],
+    uavs: &'a [(Vec3, FlightPhase)],
+}
+
 impl<'s> Simulation<'s> {
     /// Steps 4 and 6 of a tick: every local controller, in id order, on the
     /// plan's inputs.
@@ -39,6 +45,25 @@ impl<'s> Simulation<'s> {
             .map(|u| (u.agent, other(u.agent)))
             .collect();
 
+        // What the flight phases read of the fleet, once per tick: the
+        // UGVs (a UAV's rendezvous) and the UAVs with their phases (a UGV's
+        // hold). Neither list holds the agent reading it.
+        let ugv_ids: Vec<(Arc<str>, Vec3)> = self
+            .ugvs
+            .iter()
+            .map(|u| (self.agents[u.agent].id.clone(), view[u.agent].0))
+            .collect();
+        let ugv_view: Vec<(&str, Vec3)> = ugv_ids.iter().map(|(id, q)| (&**id, *q)).collect();
+        let uav_view: Vec<(Vec3, FlightPhase)> = self
+            .uavs
+            .iter()
+            .map(|&a| (view[a].0, plan.view_phase[a]))
+            .collect();
+        let fleet = FleetView {
+            ugvs: &ugv_view,
+            uavs: &uav_view,
+        };
+
         // 6. Controllers, in id order, on this instant's inputs.
         let orientation = scenario.orientation().map(|o| OrientationRef {
             reference_rad: o.reference_rad,
@@ -57,7 +82,7 @@ impl<'s> Simulation<'s> {
                 agent: agent.to_string(),
                 error,
             };
-            let guidance = self.flight_guidance(i, plan);
+            let guidance = self.flight_guidance(i, plan, &fleet);
             match self.agents[i].kind {
                 AgentKind::Uav => {
                     let me = uav_cursor;
@@ -207,7 +232,7 @@ impl<'s> Simulation<'s> {
     /// Agent `i`'s flight at this tick, as its mesh agent decides it: the
     /// orders of the tick on its measured state, then the phase's
     /// guidance on what it hears (the view).
-    fn flight_guidance(&mut self, i: usize, plan: &TickPlan) -> Guidance {
+    fn flight_guidance(&mut self, i: usize, plan: &TickPlan, fleet: &FleetView<'_>) -> Guidance {
         let (mq, _) = plan.measured[i];
         let battery = plan.battery[i];
         let fence_z = self
@@ -216,19 +241,6 @@ impl<'s> Simulation<'s> {
             .geofence
             .as_ref()
             .map(|g| (g.min[2], g.max[2]));
-        let ugv_ids: Vec<(Arc<str>, Vec3)> = self
-            .ugvs
-            .iter()
-            .filter(|u| u.agent != i)
-            .map(|u| (self.agents[u.agent].id.clone(), plan.view[u.agent].0))
-            .collect();
-        let ugvs: Vec<(&str, Vec3)> = ugv_ids.iter().map(|(id, q)| (&**id, *q)).collect();
-        let uavs: Vec<(Vec3, FlightPhase)> = self
-            .uavs
-            .iter()
-            .filter(|&&a| a != i)
-            .map(|&a| (plan.view[a].0, plan.view_phase[a]))
-            .collect();
         let agent = &mut self.agents[i];
         let Some(flight) = agent.flight.as_mut() else {
             return Guidance::Law;
@@ -242,8 +254,8 @@ impl<'s> Simulation<'s> {
         let (guidance, _) = flight.step(&Surroundings {
             q: mq,
             battery,
-            ugvs: &ugvs,
-            uavs: &uavs,
+            ugvs: fleet.ugvs,
+            uavs: fleet.uavs,
         });
         guidance
     }

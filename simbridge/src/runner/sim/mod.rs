@@ -457,12 +457,16 @@ impl<'s> Simulation<'s> {
         let mut infeasible_events = Vec::new();
         let drain = self.scenario.battery().map(|b| dt / b.uav_endurance_s);
         // The phases this tick's poses carried (before its step): what the
-        // delayed view of a later tick sees.
-        let phases_before: Vec<FlightPhase> = self
-            .agents
-            .iter()
-            .map(|a| a.phase.unwrap_or(FlightPhase::Flying))
-            .collect();
+        // delayed view of a later tick sees (kept only with a delay).
+        let delay = self.scenario.neighbour_delay_ticks();
+        let phases_before: Vec<FlightPhase> = match delay {
+            0 => Vec::new(),
+            _ => self
+                .agents
+                .iter()
+                .map(|a| a.phase.unwrap_or(FlightPhase::Flying))
+                .collect(),
+        };
         let low = self.scenario.battery().map(|b| b.low_fraction);
         for (i, agent) in self.agents.iter_mut().enumerate() {
             let out = outputs.next().unwrap_or_else(AgentOutput::hold);
@@ -519,7 +523,6 @@ impl<'s> Simulation<'s> {
         for kind in infeasible_events {
             self.push_event(plan.t, kind);
         }
-        let delay = self.scenario.neighbour_delay_ticks();
         if delay > 0 {
             self.history.push_back((plan.measured, phases_before));
             while self.history.len() > delay {
