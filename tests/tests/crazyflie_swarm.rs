@@ -196,7 +196,10 @@ fn one_bridge_flies_ten_stand_ins_each_on_its_own_commands() {
     let span = times.last().unwrap().duration_since(times[0]).as_secs_f64();
     let hz = (times.len() - 1) as f64 / span;
     assert!(times.len() > 10, "uav10: {} states", times.len());
-    assert!(hz <= 60.0, "uav10 state at {hz:.1} Hz, past the 50 Hz schedule");
+    assert!(
+        hz <= 60.0,
+        "uav10 state at {hz:.1} Hz, past the 50 Hz schedule"
+    );
 
     // A Stop in the air lands uav1..uav5; uav6..uav10 never moved.
     for entry in plan.iter_mut().take(5) {
