@@ -372,7 +372,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
 
     let mut bridge = Bridge::new(&session, &keys, scenario, seal)?;
     let mut sim = Simulation::new(scenario)?;
-    let mut recorder = Recorder::create(scenario, &options.run, &sim, started, stage)?;
+    let mut recorder = Recorder::create(scenario, &options.run, sim.agent_infos(), started, stage)?;
     let mut roster = Roster::new(expected);
     let mut faults = Faults::new(scenario);
     let dt = Duration::from_secs_f64(scenario.dt_s());
@@ -487,7 +487,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     std::fs::write(&timing_path, text + "\n")
         .with_context(|| format!("cannot write {}", timing_path.display()))?;
     eprintln!("simbridge: {}", describe_timing(&timing));
-    let mut summary = recorder.finish(scenario, sim)?;
+    let mut summary = recorder.finish(scenario, sim.finish())?;
     summary
         .files
         .push(summary.run_dir.join(timing::TIMING_JSON));

@@ -169,12 +169,12 @@ pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary,
     let started = Instant::now();
     let stage = Staged::begin(&options.out_dir, options.replace)?;
     let mut sim = Simulation::new(&scenario)?;
-    let mut recorder = Recorder::create(&scenario, options, &sim, started, stage)?;
+    let mut recorder = Recorder::create(&scenario, options, sim.agent_infos(), started, stage)?;
     while !sim.is_finished() {
         let rec = sim.step()?;
         recorder.record(&scenario, rec, sim.tick())?;
     }
-    recorder.finish(&scenario, sim)
+    recorder.finish(&scenario, sim.finish())
 }
 
 /// The shell shared by every runner that writes a run folder (pure and
@@ -193,17 +193,17 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    /// Creates the run folder's files for `sim`'s fleet in `stage`'s
-    /// folder. `started` is the wall-clock start reported in the summary
-    /// (never written to a file).
+    /// Creates the run folder's files for the fleet `agents` (in id order,
+    /// as [`Simulation::agent_infos`] gives them) in `stage`'s folder.
+    /// `started` is the wall-clock start reported in the summary (never
+    /// written to a file).
     pub fn create(
         scenario: &Scenario,
         options: &RunOptions,
-        sim: &Simulation,
+        agents: Vec<AgentInfo>,
         started: Instant,
         stage: Staged,
     ) -> Result<Self, RunError> {
-        let agents = sim.agent_infos();
         let writer = RunWriter::create(stage.dir(), scenario, &agents)?;
         Ok(Recorder {
             stage,
@@ -234,15 +234,21 @@ impl Recorder {
         Ok(())
     }
 
-    /// Closes the run: events, metrics, the remaining files, the plots;
-    /// then puts the folder in place and returns the summary.
-    pub fn finish(mut self, scenario: &Scenario, sim: Simulation) -> Result<RunSummary, RunError> {
+    /// Closes the run with its `events` (in time order, as
+    /// [`Simulation::finish`] gives them): events, metrics, the remaining
+    /// files, the plots; then puts the folder in place and returns the
+    /// summary.
+    pub fn finish(
+        mut self,
+        scenario: &Scenario,
+        events: Vec<Event>,
+    ) -> Result<RunSummary, RunError> {
         self.progress.finish();
         let run = Run {
             agents: self.agents,
             dt_s: scenario.dt_s(),
             ticks: self.ticks,
-            events: sim.finish(),
+            events,
         };
         let metrics = metrics::compute(scenario, &run);
         let files = self.writer.finish(scenario, &run.events, &metrics)?;
