@@ -7,6 +7,7 @@
 //! - [`metrics`]: DESIGN §7 metrics and the `[expect]` checks.
 //! - [`model`], [`grid`]: robot models and the spatial grid.
 //! - [`report`]: plots of a run folder.
+//! - [`scene`]: the run as a Foxglove scene (`run.mcap`, the live view).
 //! - [`network_effects`]: delay and loss sweeps (docs/network-effects.md).
 
 pub mod bench;
@@ -21,6 +22,7 @@ pub mod report;
 pub mod run_folder;
 pub mod runner;
 pub mod scenario;
+pub mod scene;
 
 pub use runner::{run_pure, simulate, Run, RunError, RunOptions, RunSummary};
 pub use scenario::{Scenario, ScenarioError};

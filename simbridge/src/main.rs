@@ -221,6 +221,9 @@ struct RunArgs {
     /// Do not render plots.
     #[arg(long)]
     no_plots: bool,
+    /// Do not write run.mcap (the run as a Foxglove scene).
+    #[arg(long)]
+    no_mcap: bool,
     /// Fly the bare law: the safety filter off for every robot (overrides
     /// the scenario's [safety] enabled). Robots may then collide.
     #[arg(long)]
@@ -415,6 +418,8 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
         plots: !args.no_plots,
         progress: true,
         duration_s: None,
+        time_base_ns: 0,
+        mcap: !args.no_mcap,
     };
     let summary = match args.mode {
         Mode::Pure => run_pure(&scenario, &options)

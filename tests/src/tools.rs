@@ -31,3 +31,24 @@ pub fn openssl_missing(test: &str) -> bool {
     }
     !ok
 }
+
+/// True (after [`skip`]) when `python3` cannot import every module of
+/// `modules`; `pip` is what to install (CI installs it).
+pub fn python_modules_missing(test: &str, modules: &[&str], pip: &str) -> bool {
+    let script = modules
+        .iter()
+        .map(|m| format!("import {m}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let ok = std::process::Command::new("python3")
+        .args(["-c", &script])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        skip(
+            test,
+            &format!("python3 cannot import {}; pip install {pip}", modules.join(", ")),
+        );
+    }
+    !ok
+}

@@ -29,6 +29,7 @@ pub use sim::{cluster_config, AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
 use crate::run_folder::{OutputError, RunWriter, StageError, Staged};
+use crate::scene::{McapError, McapRecorder, RUN_MCAP};
 use crate::scenario::{AgentKind, Scenario, ScenarioError};
 
 /// Runs longer than this (wall time) get a progress bar, when asked for
@@ -64,6 +65,9 @@ pub enum RunError {
     /// Writing the run folder failed.
     #[error(transparent)]
     Output(#[from] OutputError),
+    /// Writing `run.mcap` failed.
+    #[error(transparent)]
+    Mcap(#[from] McapError),
     /// The run folder could not be staged or put in place (a non-empty
     /// folder without `replace`, ...).
     #[error(transparent)]
@@ -93,11 +97,17 @@ pub struct RunOptions {
     pub progress: bool,
     /// Overrides `scenario.duration_s`.
     pub duration_s: Option<f64>,
+    /// `run.mcap`'s log times are `time_base_ns + t · 10⁹`: 0 for a
+    /// simulation (the file is reproducible), the Unix time of the first
+    /// tick for a recorded flight.
+    pub time_base_ns: u64,
+    /// Write `run.mcap` (`--no-mcap` turns it off).
+    pub mcap: bool,
 }
 
 impl RunOptions {
     /// Options writing to `out_dir` (refused if it is not empty), no plots,
-    /// no progress bar, the scenario's horizon.
+    /// no progress bar, the scenario's horizon, with `run.mcap`.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
         RunOptions {
             out_dir: out_dir.into(),
@@ -105,6 +115,8 @@ impl RunOptions {
             plots: false,
             progress: false,
             duration_s: None,
+            time_base_ns: 0,
+            mcap: true,
         }
     }
 }
@@ -188,6 +200,7 @@ pub struct Recorder {
     started: Instant,
     agents: Vec<AgentInfo>,
     writer: RunWriter,
+    mcap: Option<McapRecorder>,
     progress: Progress,
     ticks: Vec<TickRecord>,
 }
@@ -205,12 +218,21 @@ impl Recorder {
         stage: Staged,
     ) -> Result<Self, RunError> {
         let writer = RunWriter::create(stage.dir(), scenario, &agents)?;
+        let mcap = match options.mcap {
+            true => Some(McapRecorder::create(
+                &stage.dir().join(RUN_MCAP),
+                &agents,
+                options.time_base_ns,
+            )?),
+            false => None,
+        };
         Ok(Recorder {
             stage,
             plots: options.plots,
             started,
             agents,
             writer,
+            mcap,
             progress: Progress::new(options.progress, scenario.ticks()),
             ticks: Vec::with_capacity(scenario.ticks() as usize),
         })
@@ -224,6 +246,9 @@ impl Recorder {
         done: u64,
     ) -> Result<(), RunError> {
         self.writer.write_tick(scenario, &rec)?;
+        if let Some(mcap) = &mut self.mcap {
+            mcap.tick(&rec)?;
+        }
         // The metrics do not read the neighbour lists; dropping them keeps
         // a long run's memory to a few hundred bytes per agent and tick.
         for a in &mut rec.agents {
@@ -250,8 +275,16 @@ impl Recorder {
             ticks: self.ticks,
             events,
         };
+        let mcap = match self.mcap.take() {
+            Some(mut mcap) => {
+                mcap.events(&run.events)?;
+                Some(mcap.finish()?)
+            }
+            None => None,
+        };
         let metrics = metrics::compute(scenario, &run);
-        let files = self.writer.finish(scenario, &run.events, &metrics)?;
+        let mut files = self.writer.finish(scenario, &run.events, &metrics)?;
+        files.extend(mcap);
         let (plots, plot_error) = match self.plots {
             false => (Vec::new(), None),
             true => match crate::report::render_staged(self.stage.dir()) {
