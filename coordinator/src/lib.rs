@@ -25,6 +25,11 @@
 //!
 //! [`mission`] holds the pure parts of the mission-station commands of the
 //! `flockmesh-coordinator` binary (goal, obstacles, estop).
+//!
+//! This package is a library only: the `flockmesh-coordinator` binary is
+//! the `flockmesh-station` package (`station/`), so that its commands can
+//! use the simbridge's library (run folders, metrics, plots), which
+//! depends on this one.
 
 pub mod acl;
 pub mod cli;

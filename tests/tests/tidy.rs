@@ -116,6 +116,37 @@ fn product_lines(text: &str) -> usize {
     lines.len()
 }
 
+/// The workspace's crates (their folders), whose `src` the limits cover.
+const CRATES: &[&str] = &[
+    "agent",
+    "coordinator",
+    "schemas",
+    "simbridge",
+    "station",
+    "tests",
+];
+
+#[test]
+fn every_workspace_crate_is_checked() {
+    // A new member of the workspace falls under the limits below too.
+    let manifest = fs::read_to_string(root().join("Cargo.toml")).expect("the workspace manifest");
+    let members = manifest
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("members = ["))
+        .expect("a one-line `members = [...]` in Cargo.toml");
+    let mut members: Vec<&str> = members
+        .trim_end_matches(']')
+        .split(',')
+        .map(|m| m.trim().trim_matches('"'))
+        .filter(|m| !m.is_empty())
+        .collect();
+    members.sort_unstable();
+    assert_eq!(
+        members, CRATES,
+        "tidy's CRATES must list every workspace member"
+    );
+}
+
 /// The most product lines a file may have.
 const MAX_LINES: usize = 600;
 
@@ -123,7 +154,7 @@ const MAX_LINES: usize = 600;
 fn no_product_file_grows_past_its_limit() {
     let root = root();
     let mut offences = Vec::new();
-    for crate_dir in ["agent", "coordinator", "schemas", "simbridge", "tests"] {
+    for crate_dir in CRATES {
         let src = root.join(crate_dir).join("src");
         for file in rust_files(&src) {
             let rel = file
@@ -198,7 +229,7 @@ fn no_two_modules_of_a_crate_import_each_other() {
     use std::collections::{BTreeMap, BTreeSet};
     let root = root();
     let mut cycles = Vec::new();
-    for crate_dir in ["agent", "coordinator", "schemas", "simbridge", "tests"] {
+    for crate_dir in CRATES {
         let src = root.join(crate_dir).join("src");
         let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
         for file in rust_files(&src) {

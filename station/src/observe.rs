@@ -1,4 +1,4 @@
-//! The coordinator binary's long-lived commands: `status`, `watch` and
+//! The mission station's long-lived commands: `status`, `watch` and
 //! `candidate`. Thin Zenoh shells around [`flockmesh_coordinator::status`]
 //! and [`flockmesh_coordinator::service`]: callbacks only copy samples into
 //! a channel; one loop owns the state.
