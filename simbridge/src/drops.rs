@@ -56,7 +56,18 @@ impl DropWatch {
 
     /// The simbridge itself dropped one sample.
     pub fn own(&mut self, reason: DropReason, sender: Option<&str>) -> Vec<EventKind> {
-        let key = (SIMBRIDGE.to_owned(), reason, sender.map(str::to_owned));
+        self.dropped_by(SIMBRIDGE, reason, sender)
+    }
+
+    /// The receiver `by` (the simbridge, a mission station's recorder)
+    /// dropped one sample itself.
+    pub fn dropped_by(
+        &mut self,
+        by: &str,
+        reason: DropReason,
+        sender: Option<&str>,
+    ) -> Vec<EventKind> {
+        let key = (by.to_owned(), reason, sender.map(str::to_owned));
         let count = self.rows.get(&key).map_or(0, |(c, _)| *c) + 1;
         self.observe_row(key, count)
     }

@@ -17,6 +17,8 @@
 //! flockmesh-coordinator ... watch
 //! flockmesh-coordinator ... candidate --id ID [--period-s S] [--rule stable|thesis]
 //! flockmesh-coordinator --fleet F acl --ugv ID,.. --uav ID,.. [--ground ID]
+//! flockmesh-coordinator ... record --out DIR --scenario FILE [--duration S] [--force]
+//!                       [--no-plots] [--wait-s S]
 //! ```
 //!
 //! `status` and `watch` show the coordination (candidates, leader, term,
@@ -24,6 +26,8 @@
 //! `candidate` runs a ground station as an election candidate that, when it
 //! leads, clusters from the poses on the mesh and publishes assignments.
 //! `acl` prints the fleet's Zenoh access control by role (no session).
+//! `record` writes the live fleet into the run folder its simulation
+//! writes ([`record`]; what it samples and how: [`live`]).
 //!
 //! Each command opens one Zenoh session, publishes, and exits. Late joiners
 //! are served by the agents, which keep the latest goal and obstacle set
@@ -44,238 +48,28 @@
 //! waits [`FLUSH_WAIT`] before closing so the sample leaves the process (a
 //! documented sleep: Zenoh 1.10 has no stable "flush" call).
 
-use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::Parser;
 use flockmesh_coordinator::mission::{self, flight, GoalSpec, WaypointPlan};
-use flockmesh_coordinator::net::ZenohArgs;
 use flockmesh_schemas::{
     decode, encode, AgentId, FleetName, FlightOrder, Header, Keys, Message, Obstacles, Stamp,
 };
 use zenoh::qos::CongestionControl;
 
+use args::{Cli, Command, ObstacleAction, RuleArg};
+
+mod args;
+mod live;
 mod observe;
 mod preflight;
+mod record;
 
 /// How long `obstacles add/remove` wait for the fleet's current set.
 const GET_TIMEOUT: Duration = Duration::from_secs(1);
 /// How long a command waits after its last put before closing.
 const FLUSH_WAIT: Duration = Duration::from_millis(200);
-
-#[derive(Debug, Parser)]
-#[command(
-    name = "flockmesh-coordinator",
-    version,
-    about = "Flockmesh mission station: goals, obstacles, flight orders (take-off, land, hold, resume), emergency stop, and the fleet's status"
-)]
-struct Cli {
-    #[command(flatten)]
-    zenoh: ZenohArgs,
-    /// The fleet to command.
-    #[arg(long, default_value = "default", global = true)]
-    fleet: String,
-    /// The sender id written into every message header.
-    #[arg(long, default_value = "mission", global = true)]
-    sender: String,
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Debug, Subcommand)]
-enum Command {
-    /// Publish a goal, or play a waypoint file.
-    Goal(GoalArgs),
-    /// Edit the fleet's obstacle set.
-    Obstacles {
-        #[command(subcommand)]
-        action: ObstacleAction,
-    },
-    /// Engage the emergency stop on every agent.
-    Estop {
-        /// Why (at most 256 bytes).
-        #[arg(long, default_value = "")]
-        reason: String,
-    },
-    /// Release the emergency stop.
-    Clear,
-    /// Take off to --height: first check that every UAV it is for is ready
-    /// (telemetry: settled estimate, battery, link); refuse, listing who is
-    /// not ready and why, unless --force.
-    Takeoff(TakeoffArgs),
-    /// Land: descend vertically to the floor and stop the motors.
-    Land(FlightTarget),
-    /// Hold: keep the current position (a UAV in the air, a UGV on the spot).
-    Hold(FlightTarget),
-    /// Resume: leave a hold for the phase held from.
-    Resume(FlightTarget),
-    /// Print the coordination once: candidates, leader, term, assignment
-    /// and its age, what each UGV follows, inconsistencies; each agent's
-    /// flight phase, battery and link.
-    Status {
-        /// Print JSON instead of text.
-        #[arg(long)]
-        json: bool,
-        /// How long to listen for candidates, assignments and telemetry (s).
-        #[arg(long, default_value_t = 1.0)]
-        listen_s: f64,
-    },
-    /// Redraw the status every interval until Ctrl-C.
-    Watch {
-        /// Redraw interval (s).
-        #[arg(long, default_value_t = 0.5)]
-        interval_s: f64,
-    },
-    /// Stand for election from this machine (a ground station): as leader,
-    /// cluster the UAVs among the UGVs on the mesh and publish assignments.
-    /// Rank is by id (smallest leads): pick an id that sorts after the
-    /// UGVs' to lead only when none is left.
-    Candidate {
-        /// This candidate's id.
-        #[arg(long)]
-        id: String,
-        /// Clustering and publishing period (s).
-        #[arg(long, default_value_t = 1.0)]
-        period_s: f64,
-        /// Clustering rule.
-        #[arg(long, value_enum, default_value_t = RuleArg::Stable)]
-        rule: RuleArg,
-        /// Seed of the clustering RNG.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-    },
-    /// Print the fleet's Zenoh access control (JSON5) for a router's or
-    /// every peer's config: default deny, then by certificate name — only
-    /// `mission` sends goal, obstacles, estop, clear and flight orders; only
-    /// `mocap` publishes motion capture; only the UGVs and
-    /// the ground station stand for election and publish assignments; each
-    /// robot's agent publishes only its own pose, telemetry and command;
-    /// only its bridge (`<id>.bridge`) its state. Opens no session.
-    Acl {
-        /// The UGVs' ids, comma-separated (they may stand for election).
-        #[arg(long, value_delimiter = ',', value_name = "ID,..")]
-        ugv: Vec<String>,
-        /// The UAVs' ids, comma-separated.
-        #[arg(long, value_delimiter = ',', value_name = "ID,..")]
-        uav: Vec<String>,
-        /// The ground station's candidate id (`candidate --id`), if it
-        /// stands for election; its certificate name is `ground`.
-        #[arg(long, value_name = "ID")]
-        ground: Option<String>,
-    },
-}
-
-/// `candidate --rule`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-enum RuleArg {
-    /// Restarts, optimal matching, hysteresis.
-    Stable,
-    /// Thesis Algorithm 1.
-    Thesis,
-}
-
-#[derive(Debug, clap::Args)]
-#[command(group(clap::ArgGroup::new("target").required(true).args(["position", "waypoints"])))]
-struct GoalArgs {
-    /// Reference position of the formation centroid, x,y,z (m).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-    position: Option<String>,
-    /// Reference velocity, x,y,z (m/s) [default: 0,0,0].
-    #[arg(
-        long,
-        value_name = "X,Y,Z",
-        allow_hyphen_values = true,
-        requires = "position"
-    )]
-    velocity: Option<String>,
-    /// Orientation reference, degrees (with --orientation-agent).
-    #[arg(
-        long,
-        value_name = "A",
-        allow_hyphen_values = true,
-        requires = "position"
-    )]
-    orientation_deg: Option<f64>,
-    /// The orientation agent's id (with --orientation-deg).
-    #[arg(long, value_name = "ID", requires = "position")]
-    orientation_agent: Option<String>,
-    /// A TOML file of [[waypoints]] {t_s, q, p}: published one by one as
-    /// their times come; the command exits after the last.
-    #[arg(long, value_name = "FILE", conflicts_with = "position")]
-    waypoints: Option<PathBuf>,
-}
-
-/// Who a flight order is for.
-#[derive(Debug, clap::Args)]
-struct FlightTarget {
-    /// The robots the order is for, comma-separated [default: the whole
-    /// fleet].
-    #[arg(long, value_delimiter = ',', value_name = "ID,..")]
-    ids: Option<Vec<String>>,
-}
-
-#[derive(Debug, clap::Args)]
-struct TakeoffArgs {
-    /// Take-off height, world z (m), > 0.
-    #[arg(long, value_name = "M", allow_hyphen_values = true)]
-    height: f64,
-    /// The geofence's top (m): refuse a --height above it.
-    #[arg(long, value_name = "M", allow_hyphen_values = true)]
-    max_height: Option<f64>,
-    /// How long to wait for the agents' telemetry before deciding (s); ends
-    /// early once every expected agent (the --ids, or every alive agent)
-    /// has reported.
-    #[arg(long, default_value_t = 2.0, value_name = "S")]
-    wait_s: f64,
-    /// Take off even when agents are not ready (no check here, and the
-    /// agents skip theirs; the geofence still holds).
-    #[arg(long)]
-    force: bool,
-    #[command(flatten)]
-    target: FlightTarget,
-}
-
-#[derive(Debug, Subcommand)]
-enum ObstacleAction {
-    /// Add (or move) a sphere.
-    AddSphere {
-        /// Obstacle id.
-        #[arg(long)]
-        id: String,
-        /// Centre x,y,z (m).
-        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-        centre: String,
-        /// Radius (m).
-        #[arg(long, allow_hyphen_values = true)]
-        radius: f64,
-    },
-    /// Add (or move) a wall (an infinite plane).
-    AddWall {
-        /// Obstacle id.
-        #[arg(long)]
-        id: String,
-        /// A point on the plane, x,y,z (m).
-        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-        point: String,
-        /// The plane's normal, x,y,z.
-        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
-        normal: String,
-    },
-    /// Remove one obstacle.
-    Remove {
-        /// Obstacle id.
-        #[arg(long)]
-        id: String,
-    },
-    /// Replace the set with a TOML file of [[obstacles]].
-    Load {
-        /// The file.
-        file: PathBuf,
-    },
-    /// Remove every obstacle.
-    Clear,
-}
 
 fn now() -> (u64, u64) {
     let d = SystemTime::now()
@@ -397,6 +191,19 @@ async fn run(cli: Cli) -> Result<()> {
             };
             return observe::candidate(&cli.zenoh, &keys, id, config).await;
         }
+        Command::Record(r) => {
+            // Every flag and the scenario file are checked before the run
+            // folder or the session.
+            let plan = record::RecordPlan::new(record::RecordRequest {
+                out: r.out.clone(),
+                scenario: r.scenario.clone(),
+                duration_s: r.duration,
+                replace: r.force,
+                plots: !r.no_plots,
+                wait_s: r.wait_s,
+            })?;
+            return record::record(&cli.zenoh, &keys, plan).await;
+        }
         _ => {}
     }
 
@@ -478,6 +285,7 @@ async fn run(cli: Cli) -> Result<()> {
         Command::Status { .. }
         | Command::Watch { .. }
         | Command::Candidate { .. }
+        | Command::Record(_)
         | Command::Acl { .. } => {
             unreachable!("handled above")
         }

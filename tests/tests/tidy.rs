@@ -60,6 +60,7 @@ const PURE: &[&str] = &[
     "simbridge/src/runner/sim",
     "simbridge/src/mesh/roster.rs",
     "simbridge/src/run_folder",
+    "station/src/live/fleet.rs",
 ];
 
 #[test]

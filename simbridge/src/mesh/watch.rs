@@ -1,5 +1,6 @@
-//! The fleet's coordination as the simbridge observes it: which assignment
-//! each UGV follows, from the `assignment` field of its telemetry.
+//! The fleet's coordination as the simbridge observes it (and the mission
+//! station's recorder, the same way): which assignment each UGV follows,
+//! from the `assignment` field of its telemetry.
 //!
 //! Why from telemetry rather than from `coord/assignment`: what matters for
 //! safety is what each UGV *applied* (after its own fencing), not what some

@@ -178,9 +178,10 @@ pub fn run_pure(scenario: &Scenario, options: &RunOptions) -> Result<RunSummary,
 }
 
 /// The shell shared by every runner that writes a run folder (pure and
-/// mesh): streams tick records into the staged folder, then writes the
-/// events and the metrics, draws the plots and puts the folder in place,
-/// so a mesh run's folder is written by the same code as a pure one's.
+/// mesh, and the mission station's recording of a live fleet): streams
+/// tick records into the staged folder, then writes the events and the
+/// metrics, draws the plots and puts the folder in place, so every run
+/// folder is written by the same code as a pure one's.
 #[derive(Debug)]
 pub struct Recorder {
     stage: Staged,
