@@ -296,11 +296,17 @@ fn a_bad_duration_scenario_or_folder_is_refused_before_anything_starts() {
     let refuse = |args: &[&str], needle: &str| {
         let mut cmd = command("flockmesh-coordinator").unwrap();
         // An endpoint nobody listens on: a refusal must not need the mesh.
-        cmd.args(["--mode", "client", "--connect", "tcp/127.0.0.1:9"])
-            .arg("record")
-            .arg("--out")
-            .arg(&out)
-            .args(args);
+        cmd.args([
+            "--mode",
+            "client",
+            "--connect",
+            "tcp/127.0.0.1:9",
+            "--no-multicast-scouting",
+        ])
+        .arg("record")
+        .arg("--out")
+        .arg(&out)
+        .args(args);
         let result = run(cmd, Duration::from_secs(30)).unwrap();
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert!(!result.status.success(), "{}", describe(&result));
@@ -329,6 +335,21 @@ fn a_bad_duration_scenario_or_folder_is_refused_before_anything_starts() {
         "nothing staged: {:?}",
         names(dir.path())
     );
+    // A session open to other hosts (multicast scouting, no --lab) is
+    // refused before the folder is staged.
+    let mut cmd = command("flockmesh-coordinator").unwrap();
+    cmd.args(["--mode", "peer", "record", "--out"])
+        .arg(&out)
+        .args(["--scenario", good]);
+    let result = run(cmd, Duration::from_secs(30)).unwrap();
+    assert!(!result.status.success(), "{}", describe(&result));
+    assert!(
+        String::from_utf8_lossy(&result.stderr)
+            .contains("refusing an unauthenticated Zenoh session"),
+        "{}",
+        describe(&result)
+    );
+    assert_eq!(names(dir.path()), BTreeSet::from(["bad.toml".to_string()]));
     // A folder that holds something is refused unless --force.
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("keep"), "mine").unwrap();
