@@ -23,6 +23,9 @@ fn scenario(n: usize, ugvs: usize, seconds: f64) -> Scenario {
          neighbour_delay_ticks = 1\n[limits.uav]\nmax_speed = 1.0\n\n\
          [goal]\nq = [3.0, 2.0, 1.0]\np = [0.0, 0.0, 0.0]\n\n"
     );
+    if ugvs > 0 {
+        text.push_str("[ugv]\nd_ugv = 0.5\n\n");
+    }
     let side = (n as f64).sqrt().ceil() as usize;
     for i in 0..n {
         text.push_str(&format!(

@@ -113,6 +113,40 @@ pub(crate) enum Command {
     /// Stops after --duration or on Ctrl-C/SIGTERM, finishing the folder
     /// either way (docs/recording.md).
     Record(RecordArgs),
+    /// Serve the live fleet to Foxglove or Lichtblick over the Foxglove
+    /// WebSocket protocol (foxglove.websocket.v1): the scene run.mcap holds
+    /// (robots, velocities, safety corrections, neighbour links, clusters,
+    /// obstacles, goal, events), at the scenario's rate, from the poses,
+    /// telemetry and assignments on the mesh. Open it in the viewer with
+    /// "Open connection" → "Foxglove WebSocket" → ws://ADDR
+    /// (docs/recording.md).
+    View(ViewArgs),
+}
+
+/// `view`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ViewArgs {
+    /// Where to serve the viewers (host:port; port 0 picks a free one,
+    /// printed at start). Keep it on loopback or the lab LAN: the protocol
+    /// has no authentication.
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1:8765")]
+    pub(crate) listen: String,
+    /// The scenario file the fleet flies: its ids and kinds, dt_s (the
+    /// view's rate), the obstacles.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) scenario: PathBuf,
+    /// Stop after this long (s) [default: until Ctrl-C/SIGTERM].
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    pub(crate) duration: Option<f64>,
+    /// How long to wait for every agent of the scenario to be heard before
+    /// the scene starts (s); the command fails naming those not heard.
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 10.0,
+        allow_hyphen_values = true
+    )]
+    pub(crate) wait_s: f64,
 }
 
 /// `record`.

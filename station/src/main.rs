@@ -18,6 +18,7 @@
 //! flockmesh-coordinator ... candidate --id ID [--period-s S] [--rule stable|thesis]
 //! flockmesh-coordinator --fleet F acl --ugv ID,.. --uav ID,.. [--ground ID]
 //! flockmesh-coordinator ... record --out DIR --scenario FILE [--duration S] [--force]
+//! flockmesh-coordinator ... view --listen ADDR --scenario FILE [--duration S]
 //!                       [--no-plots] [--wait-s S]
 //! ```
 //!
@@ -26,6 +27,7 @@
 //! `candidate` runs a ground station as an election candidate that, when it
 //! leads, clusters from the poses on the mesh and publishes assignments.
 //! `acl` prints the fleet's Zenoh access control by role (no session).
+//! `view` serves the live fleet to Foxglove/Lichtblick ([`view`]).
 //! `record` writes the live fleet into the run folder its simulation
 //! writes ([`record`]; what it samples and how: [`live`]).
 //!
@@ -65,6 +67,7 @@ mod live;
 mod observe;
 mod preflight;
 mod record;
+mod view;
 
 /// How long `obstacles add/remove` wait for the fleet's current set.
 const GET_TIMEOUT: Duration = Duration::from_secs(1);
@@ -204,6 +207,10 @@ async fn run(cli: Cli) -> Result<()> {
             })?;
             return record::record(&cli.zenoh, &keys, plan).await;
         }
+        Command::View(v) => {
+            let plan = view::ViewPlan::new(v)?;
+            return view::view(&cli.zenoh, &keys, plan).await;
+        }
         _ => {}
     }
 
@@ -286,6 +293,7 @@ async fn run(cli: Cli) -> Result<()> {
         | Command::Watch { .. }
         | Command::Candidate { .. }
         | Command::Record(_)
+        | Command::View(_)
         | Command::Acl { .. } => {
             unreachable!("handled above")
         }

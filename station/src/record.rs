@@ -107,6 +107,9 @@ impl RecordPlan {
                 plots: req.plots,
                 progress: false,
                 duration_s: None,
+                // Set to the first row's Unix time when recording begins.
+                time_base_ns: 0,
+                mcap: true,
             },
             wait: Duration::from_secs_f64(req.wait_s),
         })
@@ -120,20 +123,20 @@ impl RecordPlan {
 }
 
 /// SIGINT and SIGTERM, handled from the start of the command.
-struct Stop {
+pub(crate) struct Stop {
     int: Signal,
     term: Signal,
 }
 
 impl Stop {
-    fn new() -> Result<Self> {
+    pub(crate) fn new() -> Result<Self> {
         Ok(Stop {
             int: signal(SignalKind::interrupt()).context("cannot handle SIGINT")?,
             term: signal(SignalKind::terminate()).context("cannot handle SIGTERM")?,
         })
     }
 
-    async fn recv(&mut self) -> &'static str {
+    pub(crate) async fn recv(&mut self) -> &'static str {
         tokio::select! {
             _ = self.int.recv() => "SIGINT",
             _ = self.term.recv() => "SIGTERM",
@@ -157,8 +160,16 @@ impl Lateness {
     }
 }
 
+/// Now, in nanoseconds since the Unix epoch.
+pub(crate) fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
 /// Takes in what has been heard, at most [`MAX_INTAKE`] samples.
-fn intake(rx: &mut mpsc::UnboundedReceiver<Heard>, fleet: &mut LiveFleet) {
+pub(crate) fn intake(rx: &mut mpsc::UnboundedReceiver<Heard>, fleet: &mut LiveFleet) {
     for _ in 0..MAX_INTAKE {
         match rx.try_recv() {
             Ok(h) => fleet.handle(h),
@@ -215,6 +226,9 @@ pub async fn record(zenoh: &ZenohArgs, keys: &Keys, plan: RecordPlan) -> Result<
     }
 
     let ticks = scenario.ticks();
+    // run.mcap logs a flight at the Unix time of its first row.
+    let mut options = options;
+    options.time_base_ns = unix_ns();
     let mut recorder =
         Recorder::create(&scenario, &options, fleet.agents().to_vec(), started, stage)?;
     let mut events = vec![Event {

@@ -9,8 +9,8 @@ position from `/robot/<id>/pose`.
     foxglove_client.py URL SECONDS [--min-per-topic N]
 
 With --min-per-topic it stops early once every advertised channel of
-`/robot/*/pose`, `/scene` and `/tf` has N messages (the test's event bound;
-SECONDS is then the timeout).
+`/robot/*/pose`, `/scene` and `/tf` has N messages and `/scene/world` one
+(the test's event bound; SECONDS is then the timeout).
 """
 
 import asyncio
@@ -69,7 +69,9 @@ async def run(url, seconds, min_per_topic):
             if min_per_topic and out["channels"]:
                 wanted = [t for t in out["channels"]
                           if t in ("/scene", "/tf") or (t.startswith("/robot/") and t.endswith("/pose"))]
-                if all(out["counts"].get(t, 0) >= min_per_topic for t in wanted):
+                # The obstacles and goal come once a second: one is enough.
+                if all(out["counts"].get(t, 0) >= min_per_topic for t in wanted) \
+                        and out["counts"].get("/scene/world", 0) >= 1:
                     break
     json.dump(out, sys.stdout)
 

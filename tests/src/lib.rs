@@ -20,7 +20,7 @@ use anyhow::{bail, Context, Result};
 pub mod netns;
 mod run_dir;
 pub mod starve;
-mod tools;
+pub mod tools;
 
 pub use tools::{openssl_missing, python_zenoh_missing};
 

@@ -47,8 +47,34 @@ pub fn python_modules_missing(test: &str, modules: &[&str], pip: &str) -> bool {
     if !ok {
         skip(
             test,
-            &format!("python3 cannot import {}; pip install {pip}", modules.join(", ")),
+            &format!(
+                "python3 cannot import {}; pip install {pip}",
+                modules.join(", ")
+            ),
         );
     }
     !ok
+}
+
+/// The Python modules `tests/python/read_mcap.py` needs, and their pip names.
+pub const MCAP_MODULES: (&[&str], &str) =
+    (&["mcap", "mcap_protobuf"], "mcap mcap-protobuf-support");
+
+/// `tests/python/read_mcap.py MODE FILE` (the independent MCAP reader):
+/// its JSON report.
+pub fn read_mcap(mode: &str, file: &std::path::Path) -> anyhow::Result<serde_json::Value> {
+    let script = crate::workspace_root().join("tests/python/read_mcap.py");
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .arg(mode)
+        .arg(file)
+        .output()
+        .map_err(|e| anyhow::anyhow!("running python3: {e}"))?;
+    anyhow::ensure!(
+        out.status.success(),
+        "read_mcap.py {mode} {} failed: {}",
+        file.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Ok(serde_json::from_slice(&out.stdout)?)
 }

@@ -17,6 +17,7 @@ use std::time::Duration;
 use flockmesh_simbridge::run_folder::{files, RunFolder, TrajectoryRow};
 use flockmesh_simbridge::runner::{run_pure, RunOptions};
 use flockmesh_simbridge::scenario::Scenario;
+use flockmesh_tests::tools::{python_modules_missing, read_mcap, MCAP_MODULES};
 use flockmesh_tests::{
     command, describe, launch, read_events, router_endpoint, run, wait_until, workspace_root,
     EventKind, Process,
@@ -162,6 +163,21 @@ fn a_recorded_flight_is_the_run_folder_its_simulation_writes() {
     // One row per tick and agent, in id order, t = tick·dt.
     let ticks = 150;
     check_rows(&run.trajectory, &ids, ticks, &scenario);
+
+    // run.mcap holds the same rows, at the flight's Unix time.
+    let (modules, pip) = MCAP_MODULES;
+    if !python_modules_missing("recorded run.mcap", modules, pip) {
+        let m = read_mcap("summary", &recorded.join("run.mcap")).unwrap();
+        for id in &ids {
+            let poses = m["poses"][id].as_array().unwrap();
+            assert_eq!(poses.len() as u64, ticks, "{id}");
+            let first = run.trajectory.iter().find(|r| &r.id == id).unwrap();
+            assert_eq!(poses[0][1].as_f64(), Some(first.q[0]), "{id}");
+            // A flight is logged at its wall-clock time (after 2020).
+            assert!(poses[0][0].as_u64().unwrap() > 1_577_836_800_000_000_000);
+        }
+        assert_eq!(m["channels"]["/scene"]["read"], ticks / 5);
+    }
     assert_eq!(run.resolved.scenario.ticks, ticks);
     assert_eq!(run.series.len() as u64, ticks);
     assert_eq!(

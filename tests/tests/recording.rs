@@ -6,34 +6,17 @@
 //! recovers.
 
 use std::collections::BTreeMap;
-use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
 use flockmesh_simbridge::runner::{run_pure, RunOptions};
 use flockmesh_simbridge::Scenario;
-use flockmesh_tests::tools::python_modules_missing;
+use flockmesh_tests::tools::{python_modules_missing, read_mcap, MCAP_MODULES};
 use flockmesh_tests::{read_events, read_trajectory, wait_until, workspace_root};
 use serde_json::Value;
 
-const MODULES: &[&str] = &["mcap", "mcap_protobuf"];
-const PIP: &str = "mcap mcap-protobuf-support";
-
-fn read_mcap(mode: &str, file: &Path) -> Result<Value> {
-    let script = workspace_root().join("tests/python/read_mcap.py");
-    let out = std::process::Command::new("python3")
-        .arg(&script)
-        .arg(mode)
-        .arg(file)
-        .output()
-        .context("running python3")?;
-    anyhow::ensure!(
-        out.status.success(),
-        "read_mcap.py {mode} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    Ok(serde_json::from_slice(&out.stdout)?)
-}
+const MODULES: &[&str] = MCAP_MODULES.0;
+const PIP: &str = MCAP_MODULES.1;
 
 #[test]
 fn run_mcap_holds_the_run_as_trajectory_csv_does() -> Result<()> {
@@ -95,7 +78,8 @@ fn run_mcap_holds_the_run_as_trajectory_csv_does() -> Result<()> {
             );
         }
     }
-    assert_eq!(channels["/scene"]["read"], ticks as u64);
+    // The scene's decorations at 10 Hz (every 5th tick at 50 Hz).
+    assert_eq!(channels["/scene"]["read"], ticks as u64 / 5);
     assert_eq!(channels["/tf"]["read"], ticks as u64);
     assert_eq!(channels["/clusters"]["read"], ticks as u64);
     assert_eq!(channels["/events"]["read"], events.len() as u64);
@@ -158,12 +142,16 @@ fn a_killed_run_leaves_a_run_mcap_a_reader_recovers() -> Result<()> {
     let scenario = workspace_root().join("scenarios/6.1.5-uav-ugv.toml");
     let run = flockmesh_tests::launch(&scenario, "pure", &out, &["--duration", "3600"])?;
     // Once a few chunks are on disk, kill it without a chance to clean up.
-    let mcap = wait_until(Duration::from_secs(120), "run.mcap past a few chunks", || {
-        let partial = flockmesh_tests::partial_run_dir(&out)?;
-        let file = partial.join("run.mcap");
-        let len = std::fs::metadata(&file).ok()?.len();
-        (len > 200_000).then_some(file)
-    })?;
+    let mcap = wait_until(
+        Duration::from_secs(120),
+        "run.mcap past a few chunks",
+        || {
+            let partial = flockmesh_tests::partial_run_dir(&out)?;
+            let file = partial.join("run.mcap");
+            let len = std::fs::metadata(&file).ok()?.len();
+            (len > 600_000).then_some(file)
+        },
+    )?;
     run.kill()?;
     drop(run);
     let r = read_mcap("recover", &mcap)?;
@@ -178,6 +166,10 @@ fn a_killed_run_leaves_a_run_mcap_a_reader_recovers() -> Result<()> {
     // tick of each other: a chunk may end mid-tick).
     let (lo, hi) = (*poses.iter().min().unwrap(), *poses.iter().max().unwrap());
     assert!(lo > 50 && hi - lo <= 1, "{poses:?}");
-    assert!(topics["/scene"].as_u64().unwrap_or(0) + 1 >= lo, "{topics:?}");
+    // The scene at a fifth of the rate, as far.
+    assert!(
+        topics["/scene"].as_u64().unwrap_or(0) * 5 + 5 >= lo,
+        "{topics:?}"
+    );
     Ok(())
 }

@@ -29,8 +29,8 @@ pub use sim::{cluster_config, AgentOutput, Simulation, TickPlan};
 
 use crate::metrics::{self, Metrics};
 use crate::run_folder::{OutputError, RunWriter, StageError, Staged};
-use crate::scene::{McapError, McapRecorder, RUN_MCAP};
 use crate::scenario::{AgentKind, Scenario, ScenarioError};
+use crate::scene::{McapError, McapRecorder, RUN_MCAP};
 
 /// Runs longer than this (wall time) get a progress bar, when asked for
 /// and stderr is a terminal.
@@ -224,6 +224,7 @@ impl Recorder {
                 &stage.dir().join(RUN_MCAP),
                 &agents,
                 options.time_base_ns,
+                scenario.dt_s(),
             )?),
             false => None,
         };

@@ -121,41 +121,31 @@ fn pose_at(q: &Vec3, orientation: Quaternion) -> Pose {
     }
 }
 
-/// The pose a robot is drawn with: its position, yawed along its horizontal
-/// velocity (a robot standing still faces +x).
-fn heading(q: &Vec3, p: &Vec3) -> Pose {
-    let horizontal = Vec3::new(p[0], p[1], 0.0);
-    pose_at(q, rotation_between(&Vec3::x(), &horizontal))
-}
-
-/// A robot's pose in the world frame (true or measured).
-pub fn pose_in_frame(t_ns: u64, q: &Vec3, p: &Vec3) -> PoseInFrame {
+/// A robot's pose in the world frame (true or measured): its position, the
+/// world's axes (see [`transforms`]).
+pub fn pose_in_frame(t_ns: u64, q: &Vec3) -> PoseInFrame {
     PoseInFrame {
         timestamp: Some(timestamp(t_ns)),
         frame_id: WORLD.to_string(),
-        pose: Some(heading(q, p)),
+        pose: Some(pose_at(q, IDENTITY)),
     }
 }
 
-/// `world → <id>` for every robot, so a panel can follow one robot's frame.
+/// `world → <id>` for every robot: its position, axes parallel to the
+/// world's (a quadcopter and an omni-wheel base have no heading the law
+/// uses). The robots' markers are locked to these frames, so they move at
+/// the rate of `/tf` whatever the rate of `/scene`.
 pub fn transforms(t_ns: u64, agents: &[AgentInfo], rec: &TickRecord) -> FrameTransforms {
     FrameTransforms {
         transforms: agents
             .iter()
             .zip(&rec.agents)
-            .map(|(info, a)| {
-                let pose = heading(&a.q, &a.p);
-                FrameTransform {
-                    timestamp: Some(timestamp(t_ns)),
-                    parent_frame_id: WORLD.to_string(),
-                    child_frame_id: info.id.clone(),
-                    translation: pose.position.map(|p| Vector3 {
-                        x: p.x,
-                        y: p.y,
-                        z: p.z,
-                    }),
-                    rotation: pose.orientation,
-                }
+            .map(|(info, a)| FrameTransform {
+                timestamp: Some(timestamp(t_ns)),
+                parent_frame_id: WORLD.to_string(),
+                child_frame_id: info.id.clone(),
+                translation: Some(v3(&a.q)),
+                rotation: Some(IDENTITY),
             })
             .collect(),
     }
@@ -199,19 +189,22 @@ fn arrow(from: &Vec3, v: &Vec3, scale: f64, colour: Color) -> Option<ArrowPrimit
     })
 }
 
-/// The moving part of the scene, one `SceneUpdate` a tick (topic
-/// `/scene`): an entity per robot (`robot/<id>`: a sphere for a UAV, a
-/// box for a UGV, its velocity and safety-correction arrows, its label),
-/// the neighbour links (`links`), and the clusters (`clusters`: a line
-/// from each UGV to each member, the centre it follows).
+/// The moving part of the scene (topic `/scene`): an entity per robot
+/// (`robot/<id>`, locked to the robot's frame: a sphere for a UAV, a box
+/// for a UGV, its velocity and safety-correction arrows, its label), the
+/// neighbour links (`links`), and the clusters (`clusters`: a line from
+/// each UGV to each member, the centre it follows).
 pub fn fleet_update(t_ns: u64, agents: &[AgentInfo], rec: &TickRecord) -> SceneUpdate {
     let mut entities = Vec::with_capacity(agents.len() + 2);
+    let origin = Vec3::zeros();
     for (k, (info, a)) in agents.iter().zip(&rec.agents).enumerate() {
         let mut e = entity(t_ns, format!("robot/{}", info.id));
+        e.frame_id = info.id.clone();
+        e.frame_locked = true;
         let c = colour(k, a, rec);
         match info.kind {
             AgentKind::Uav => e.spheres.push(SpherePrimitive {
-                pose: Some(pose_at(&a.q, IDENTITY)),
+                pose: Some(pose_at(&origin, IDENTITY)),
                 size: Some(Vector3 {
                     x: UAV_SIZE,
                     y: UAV_SIZE,
@@ -220,7 +213,7 @@ pub fn fleet_update(t_ns: u64, agents: &[AgentInfo], rec: &TickRecord) -> SceneU
                 color: Some(c),
             }),
             AgentKind::Ugv => e.cubes.push(CubePrimitive {
-                pose: Some(heading(&a.q, &a.p)),
+                pose: Some(pose_at(&origin, IDENTITY)),
                 size: Some(Vector3 {
                     x: UGV_SIZE[0],
                     y: UGV_SIZE[1],
@@ -230,11 +223,15 @@ pub fn fleet_update(t_ns: u64, agents: &[AgentInfo], rec: &TickRecord) -> SceneU
             }),
         }
         e.arrows
-            .extend(arrow(&a.q, &a.p, ARROW_S, rgba([0.1, 0.1, 0.1], 0.9)));
-        e.arrows
-            .extend(arrow(&a.q, &a.safe, ARROW_S, rgba([0.86, 0.08, 0.08], 0.9)));
+            .extend(arrow(&origin, &a.p, ARROW_S, rgba([0.1, 0.1, 0.1], 0.9)));
+        e.arrows.extend(arrow(
+            &origin,
+            &a.safe,
+            ARROW_S,
+            rgba([0.86, 0.08, 0.08], 0.9),
+        ));
         e.texts.push(TextPrimitive {
-            pose: Some(pose_at(&(a.q + Vec3::new(0.0, 0.0, 0.12)), IDENTITY)),
+            pose: Some(pose_at(&Vec3::new(0.0, 0.0, 0.12), IDENTITY)),
             billboard: true,
             font_size: 12.0,
             scale_invariant: true,
@@ -385,7 +382,10 @@ mod tests {
             for from in [Vec3::x(), Vec3::z()] {
                 let q = rotation_between(&from, &to);
                 let got = rotate(&q, &from);
-                assert!((got - to.normalize()).norm() < 1e-9, "{from:?} → {to:?}: {got:?}");
+                assert!(
+                    (got - to.normalize()).norm() < 1e-9,
+                    "{from:?} → {to:?}: {got:?}"
+                );
             }
         }
         let q = rotation_between(&Vec3::x(), &Vec3::zeros());
@@ -445,7 +445,13 @@ mod tests {
         let ids: Vec<&str> = u.entities.iter().map(|e| e.id.as_str()).collect();
         assert_eq!(
             ids,
-            ["robot/uav1", "robot/uav2", "robot/ugv1", "links", "clusters"]
+            [
+                "robot/uav1",
+                "robot/uav2",
+                "robot/ugv1",
+                "links",
+                "clusters"
+            ]
         );
         assert_eq!(u.entities[0].spheres.len(), 1);
         assert_eq!(u.entities[2].cubes.len(), 1);
@@ -460,5 +466,7 @@ mod tests {
         let tf = transforms(60_000_000, &agents, &rec);
         assert_eq!(tf.transforms[1].child_frame_id, "uav2");
         assert_eq!(tf.transforms[1].translation.as_ref().unwrap().x, 1.0);
+        assert_eq!(u.entities[1].frame_id, "uav2");
+        assert!(u.entities[1].frame_locked);
     }
 }

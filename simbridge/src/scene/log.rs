@@ -190,6 +190,8 @@ pub struct SceneLog<S> {
     /// The obstacles and goal last sent, and when.
     last_world: Option<(f64, String)>,
     buf: Vec<u8>,
+    /// `/scene` every this many ticks (1: every tick).
+    scene_every: u64,
     /// The sink's first error (later messages are not written).
     error: Option<String>,
 }
@@ -232,8 +234,17 @@ impl<S: SceneSink> SceneLog<S> {
             time_base_ns,
             last_world: None,
             buf: Vec::with_capacity(4096),
+            scene_every: 1,
             error: None,
         })
+    }
+
+    /// Writes `/scene` only every `n`-th tick (at least 1). The robots
+    /// still move at every tick, locked to `/tf`; their colours, arrows and
+    /// the links follow at the lower rate.
+    pub fn with_scene_every(mut self, n: u64) -> Self {
+        self.scene_every = n.max(1);
+        self
     }
 
     /// The channels, in id order.
@@ -305,14 +316,16 @@ impl<S: SceneSink> SceneLog<S> {
                 infeasible: a.infeasible,
                 neighbours: a.neighbours.iter().map(|n| n.to_string()).collect(),
             };
-            self.emit(pose, t_ns, &convert::pose_in_frame(t_ns, &a.q, &a.p));
-            self.emit(measured, t_ns, &convert::pose_in_frame(t_ns, &a.mq, &a.mp));
+            self.emit(pose, t_ns, &convert::pose_in_frame(t_ns, &a.q));
+            self.emit(measured, t_ns, &convert::pose_in_frame(t_ns, &a.mq));
             self.emit(state_ch, t_ns, &state);
         }
         let tf = convert::transforms(t_ns, &self.agents, rec);
         self.emit(self.tf, t_ns, &tf);
-        let scene = convert::fleet_update(t_ns, &self.agents, rec);
-        self.emit(self.scene, t_ns, &scene);
+        if rec.tick % self.scene_every == 0 {
+            let scene = convert::fleet_update(t_ns, &self.agents, rec);
+            self.emit(self.scene, t_ns, &scene);
+        }
         if !rec.clusters.is_empty() {
             let clusters = Clusters {
                 tick: rec.tick,

@@ -6,7 +6,7 @@
 //! bound ([`BACKLOG`] ticks) makes the runner wait rather than hold an
 //! unbounded backlog — nothing is dropped.
 //!
-//! The file is chunked (zstd) with small chunks ([`CHUNK_BYTES`]), each
+//! The file is chunked (LZ4) with small chunks ([`CHUNK_BYTES`]), each
 //! written when full: a run killed mid-way leaves every complete chunk on
 //! disk, which a reader recovers without the summary (the Python `mcap`
 //! reader does; `mcap recover` rewrites such a file whole). A finished
@@ -31,6 +31,17 @@ pub const RUN_MCAP: &str = "run.mcap";
 pub const BACKLOG: usize = 256;
 /// Uncompressed chunk size (bytes): what a killed run can lose at most.
 pub const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// `/scene`'s rate in a file (Hz): the robots move at every tick with
+/// `/tf`; the decorations (colours, arrows, links) at this rate, which
+/// keeps the writer to about the cost of the run itself (the recording
+/// bench).
+pub const SCENE_HZ: f64 = 10.0;
+
+/// Ticks between `/scene` updates at control period `dt_s`.
+pub fn scene_every(dt_s: f64) -> u64 {
+    ((1.0 / SCENE_HZ) / dt_s).round().max(1.0) as u64
+}
 
 /// The MCAP file could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -78,11 +89,15 @@ impl std::fmt::Debug for McapFile {
 }
 
 impl McapFile {
-    /// Creates `path`: chunked, zstd, the summary written at [`McapFile::close`].
+    /// Creates `path`: chunked, LZ4, the summary written at [`McapFile::close`].
     pub fn create(path: &Path) -> Result<McapFile, String> {
         let file = File::create(path).map_err(|e| e.to_string())?;
         let writer = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(Some(mcap::Compression::Lz4))
+            // LZ4 on this thread alone: zstd (even at level 1, without its
+            // worker threads, which would take the core the run needs) cost
+            // a 12-robot run 1.4× its time, LZ4 ~1.0× for a file still
+            // smaller than trajectory.csv (the recording bench).
             .chunk_size(Some(CHUNK_BYTES))
             .library(concat!("flockmesh ", env!("CARGO_PKG_VERSION")))
             .create(BufWriter::with_capacity(1 << 16, file))
@@ -150,13 +165,16 @@ impl McapRecorder {
         path: &Path,
         agents: &[AgentInfo],
         time_base_ns: u64,
+        dt_s: f64,
     ) -> Result<McapRecorder, McapError> {
         let err = |reason: String| McapError {
             path: path.to_path_buf(),
             reason,
         };
         let file = McapFile::create(path).map_err(err)?;
-        let mut log = SceneLog::new(file, agents, time_base_ns).map_err(err)?;
+        let mut log = SceneLog::new(file, agents, time_base_ns)
+            .map_err(err)?
+            .with_scene_every(scene_every(dt_s));
         let (tx, rx) = sync_channel::<Job>(BACKLOG);
         let thread = std::thread::Builder::new()
             .name("run.mcap".into())

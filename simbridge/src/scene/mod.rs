@@ -7,7 +7,7 @@
 //!
 //! | topic | schema | content |
 //! |---|---|---|
-//! | `/scene` | `foxglove.SceneUpdate` | per tick: each robot (`robot/<id>`: sphere or box, velocity and safety-correction arrows, label), the neighbour links, the clusters |
+//! | `/scene` | `foxglove.SceneUpdate` | at 10 Hz in a file, every tick live: each robot (locked to its `/tf` frame, so it moves at every tick) (`robot/<id>`: sphere or box, velocity and safety-correction arrows, label), the neighbour links, the clusters |
 //! | `/scene/world` | `foxglove.SceneUpdate` | the obstacles and the goal, on change and once a second |
 //! | `/tf` | `foxglove.FrameTransforms` | `world → <id>` per robot |
 //! | `/robot/<id>/pose` | `foxglove.PoseInFrame` | true pose |
@@ -26,6 +26,8 @@ pub mod live;
 mod log;
 mod mcap;
 
-pub use log::{topics, ChannelSpec, ClusterState, Clusters, RobotState, SceneLog, SceneSink, Xyz};
 pub use live::{LiveSink, LiveView};
-pub use mcap::{McapError, McapFile, McapRecorder, BACKLOG, CHUNK_BYTES, RUN_MCAP};
+pub use log::{topics, ChannelSpec, ClusterState, Clusters, RobotState, SceneLog, SceneSink, Xyz};
+pub use mcap::{
+    scene_every, McapError, McapFile, McapRecorder, BACKLOG, CHUNK_BYTES, RUN_MCAP, SCENE_HZ,
+};
