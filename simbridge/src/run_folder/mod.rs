@@ -12,6 +12,7 @@
 //! | `resolved.json` | the scenario after defaults and derivations |
 //! | `events.jsonl` | one JSON object per event |
 //! | `metrics.json` | the metrics and the `[expect]` checks |
+//! | `run.mcap` | the run as a Foxglove scene (`crate::scene`) |
 //!
 //! Byte-reproducible: floats are written with Rust's `{}` for `f64` (the
 //! shortest text that reads back to the same number), JSON with serde_json
