@@ -150,6 +150,7 @@ fn run_refuses_a_non_empty_folder_unless_forced_and_force_replaces_all_of_it() {
             "events.jsonl",
             "metrics.json",
             "resolved.json",
+            "run.mcap",
             "series.csv",
             "trajectory.csv"
         ]
