@@ -178,6 +178,39 @@ pub(crate) fn intake(rx: &mut mpsc::UnboundedReceiver<Heard>, fleet: &mut LiveFl
     }
 }
 
+/// Waits until every agent of `scenario` has been heard, at most `wait`;
+/// a signal, the session closing or the deadline end it with an error
+/// naming who was not heard.
+pub(crate) async fn wait_for_fleet(
+    stop: &mut Stop,
+    rx: &mut mpsc::UnboundedReceiver<Heard>,
+    fleet: &mut LiveFleet,
+    wait: Duration,
+    scenario: &Scenario,
+    keys: &Keys,
+) -> Result<()> {
+    let deadline = tokio::time::Instant::now() + wait;
+    while !fleet.not_heard().is_empty() {
+        tokio::select! {
+            biased;
+            sig = stop.recv() => bail!("interrupted by {sig} while waiting for the fleet"),
+            h = rx.recv() => match h {
+                Some(h) => fleet.handle(h),
+                None => bail!("the Zenoh session closed"),
+            },
+            _ = tokio::time::sleep_until(deadline) => bail!(
+                "not every agent of {} was heard within {:.1} s (--wait-s): {} \
+                 (is the fleet flying, on fleet {}?)",
+                scenario.origin(),
+                wait.as_secs_f64(),
+                fleet.not_heard().join(", "),
+                keys.fleet()
+            ),
+        }
+    }
+    Ok(())
+}
+
 /// Records the fleet of `keys` as `plan` says (see the module docs).
 pub async fn record(zenoh: &ZenohArgs, keys: &Keys, plan: RecordPlan) -> Result<()> {
     let RecordPlan {
@@ -205,25 +238,9 @@ pub async fn record(zenoh: &ZenohArgs, keys: &Keys, plan: RecordPlan) -> Result<
         wait.as_secs_f64()
     );
 
-    let deadline = tokio::time::Instant::now() + wait;
-    while !fleet.not_heard().is_empty() {
-        tokio::select! {
-            biased;
-            sig = stop.recv() => bail!("interrupted by {sig} while waiting for the fleet; nothing recorded"),
-            h = rx.recv() => match h {
-                Some(h) => fleet.handle(h),
-                None => bail!("the Zenoh session closed"),
-            },
-            _ = tokio::time::sleep_until(deadline) => bail!(
-                "not every agent of {} was heard within {:.1} s (--wait-s): {} \
-                 (is the fleet flying, on fleet {}?)",
-                scenario.origin(),
-                wait.as_secs_f64(),
-                fleet.not_heard().join(", "),
-                keys.fleet()
-            ),
-        }
-    }
+    wait_for_fleet(&mut stop, &mut rx, &mut fleet, wait, &scenario, keys)
+        .await
+        .context("nothing recorded")?;
 
     let ticks = scenario.ticks();
     // run.mcap logs a flight at the Unix time of its first row.

@@ -26,7 +26,7 @@ use tokio::time::MissedTickBehavior;
 
 use crate::args::ViewArgs;
 use crate::live::{self, LiveFleet};
-use crate::record::{intake, unix_ns, Stop};
+use crate::record::{intake, unix_ns, wait_for_fleet, Stop};
 
 /// The receiver named in the view's own `dropped` events.
 const RECEIVER: &str = "view";
@@ -102,23 +102,7 @@ pub async fn view(zenoh: &ZenohArgs, keys: &Keys, plan: ViewPlan) -> Result<()> 
         keys.fleet(),
         wait.as_secs_f64()
     );
-    let deadline = tokio::time::Instant::now() + wait;
-    while !fleet.not_heard().is_empty() {
-        tokio::select! {
-            biased;
-            sig = stop.recv() => bail!("interrupted by {sig} while waiting for the fleet"),
-            h = rx.recv() => match h {
-                Some(h) => fleet.handle(h),
-                None => bail!("the Zenoh session closed"),
-            },
-            _ = tokio::time::sleep_until(deadline) => bail!(
-                "not every agent of {} was heard within {:.1} s (--wait-s): {}",
-                scenario.origin(),
-                wait.as_secs_f64(),
-                fleet.not_heard().join(", "),
-            ),
-        }
-    }
+    wait_for_fleet(&mut stop, &mut rx, &mut fleet, wait, &scenario, keys).await?;
     let mut log = SceneLog::new(sink, fleet.agents(), unix_ns())
         .map_err(|e| anyhow::anyhow!("starting the scene: {e}"))?;
     eprintln!(
