@@ -323,11 +323,13 @@ pub(super) fn stride(n: usize, max_points: usize) -> usize {
 
 pub(super) fn sampled(n: usize, max_points: usize) -> impl Iterator<Item = usize> {
     let s = stride(n, max_points);
-    (0..n).step_by(s).chain(if n > 0 && (n - 1) % s != 0 {
-        Some(n - 1)
-    } else {
-        None
-    })
+    (0..n)
+        .step_by(s)
+        .chain(if n > 0 && !(n - 1).is_multiple_of(s) {
+            Some(n - 1)
+        } else {
+            None
+        })
 }
 
 pub(super) const MAX_POINTS: usize = 2500;

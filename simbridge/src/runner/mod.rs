@@ -350,7 +350,7 @@ impl Progress {
     }
 
     fn tick(&mut self, done: u64, started: Instant) {
-        if !self.enabled || done % 64 != 0 {
+        if !self.enabled || !done.is_multiple_of(64) {
             return;
         }
         if self.bar.is_none() && started.elapsed() >= PROGRESS_AFTER {

@@ -322,7 +322,7 @@ impl<S: SceneSink> SceneLog<S> {
         }
         let tf = convert::transforms(t_ns, &self.agents, rec);
         self.emit(self.tf, t_ns, &tf);
-        if rec.tick % self.scene_every == 0 {
+        if rec.tick.is_multiple_of(self.scene_every) {
             let scene = convert::fleet_update(t_ns, &self.agents, rec);
             self.emit(self.scene, t_ns, &scene);
         }

@@ -194,7 +194,7 @@ impl<'s> Simulation<'s> {
         let mut cluster_update = None;
         let period = scenario.ugv().map(|u| u.cluster_period_ticks);
         if let (Some(clusterer), Some(period)) = (&mut self.clusterer, period) {
-            if tick % period == 0 {
+            if tick.is_multiple_of(period) {
                 let ugv_in: Vec<(String, Vec3)> = self
                     .ugvs
                     .iter()
