@@ -8,6 +8,7 @@ use foxglove::Encode;
 
 use super::convert::{self, timestamp};
 use crate::record::{AgentInfo, Event, TickRecord};
+use crate::scenario::{GoalPoint, ObstacleGeometry};
 
 /// A vector of the robot-state message.
 #[derive(Clone, Copy, Debug, Default, PartialEq, foxglove::Encode)]
@@ -188,7 +189,7 @@ pub struct SceneLog<S> {
     /// Log times are `time_base_ns + t · 10⁹`.
     time_base_ns: u64,
     /// The obstacles and goal last sent, and when.
-    last_world: Option<(f64, String)>,
+    last_world: Option<(f64, Vec<ObstacleGeometry>, Option<GoalPoint>)>,
     buf: Vec<u8>,
     /// `/scene` every this many ticks (1: every tick).
     scene_every: u64,
@@ -347,15 +348,18 @@ impl<S: SceneSink> SceneLog<S> {
             self.emit(self.clusters, t_ns, &clusters);
         }
         // The world part only when it changed, or once a second.
-        let key = format!("{:?}{:?}", rec.obstacles, rec.goal);
         let due = match &self.last_world {
             None => true,
-            Some((at, last)) => *last != key || rec.t - at >= WORLD_EVERY_S - 1e-9,
+            Some((at, obstacles, goal)) => {
+                *obstacles != rec.obstacles
+                    || *goal != rec.goal
+                    || rec.t - at >= WORLD_EVERY_S - 1e-9
+            }
         };
         if due {
             let world = convert::world_update(t_ns, rec);
             self.emit(self.world, t_ns, &world);
-            self.last_world = Some((rec.t, key));
+            self.last_world = Some((rec.t, rec.obstacles.clone(), rec.goal));
         }
     }
 
