@@ -331,6 +331,7 @@ async fn lockstep_tick_case(case: LockstepCase) -> RunReport {
         dt_s: 0.02,
         t_s: tick as f64 * 0.02,
         roster,
+        cells: Vec::new(),
     };
     let tick = u64::from(case.absent_tick_first);
     if case.absent_tick_first {

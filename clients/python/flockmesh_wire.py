@@ -10,7 +10,7 @@ import re
 import struct
 
 ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
-WIRE_VERSION = "v5"
+WIRE_VERSION = "v6"
 
 
 class Reader:
@@ -193,7 +193,7 @@ def _fraction(name: str, v):
 
 def encode_robot_state(sender: str, seq: int, unix_nanos: int, kind: str, q, p, yaw_rad: float,
                        yaw_rate_rad_s: float, battery=None, link=None, settled: bool = True) -> bytes:
-    """A RobotState (v5): battery and link are fractions in [0, 1] or None."""
+    """A RobotState (v5 and later): battery and link are fractions in [0, 1] or None."""
     w = Writer().ident(sender).varint(seq).varint(1).varint(unix_nanos)
     w.varint(("Uav", "Ugv").index(kind)).vec3(q).vec3(p).f64(yaw_rad).f64(yaw_rate_rad_s)
     for name, v in (("battery", battery), ("link", link)):

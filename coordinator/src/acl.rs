@@ -331,7 +331,7 @@ mod tests {
     #[test]
     fn each_role_gets_exactly_its_keys() {
         let block = access_control(&roles()).unwrap();
-        let p = "flockmesh/v5/lab";
+        let p = "flockmesh/v6/lab";
         assert_eq!(
             granted(&block, "mission", "put"),
             [

@@ -179,7 +179,7 @@ impl<'de> de::Deserializer<'de> for &mut Reader<'de> {
     }
 
     serde::forward_to_deserialize_any! {
-        i8 i16 i32 i64 i128 u8 u16 u128 f32 char bytes byte_buf unit unit_struct
+        i8 i16 i64 i128 u8 u16 u128 f32 char bytes byte_buf unit unit_struct
         map identifier ignored_any
     }
 
@@ -197,6 +197,13 @@ impl<'de> de::Deserializer<'de> for &mut Reader<'de> {
 
     fn deserialize_u64<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value> {
         visitor.visit_u64(self.varint()?)
+    }
+
+    /// Postcard's zigzag varint (`Cell` coordinates).
+    fn deserialize_i32<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value> {
+        let z = self.varint_u32()?;
+        let value = ((z >> 1) as i32) ^ -((z & 1) as i32);
+        visitor.visit_i32(value)
     }
 
     fn deserialize_f64<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value> {

@@ -1,7 +1,7 @@
 //! Validated identifiers: agent ids, fleet names and obstacle ids.
 //!
 //! Every identifier ends up as one chunk of a Zenoh key expression
-//! (`flockmesh/v5/<fleet>/pose/<id>`), so it must be a chunk that cannot
+//! (`flockmesh/v6/<fleet>/pose/<id>`), so it must be a chunk that cannot
 //! change the meaning of the key: no `/` (a chunk separator), no `*`
 //! (wildcards), no `$` (DSL), no `?` or `#` (selector and fragment syntax),
 //! no `@` (Zenoh's reserved verbatim chunks). Rather than listing forbidden

@@ -7,7 +7,7 @@
 //! keys), so the key shape is defined in one place and tested against
 //! Zenoh's own key-expression parser.
 //!
-//! | builder | key (after `flockmesh/v5/<fleet>/`) | payload |
+//! | builder | key (after `flockmesh/v6/<fleet>/`) | payload |
 //! |---|---|---|
 //! | [`Keys::pose`] | `pose/<id>` | [`Pose`](crate::Pose) |
 //! | [`Keys::cell_pose`] | `pose/<cx>/<cy>/<id>` | [`Pose`](crate::Pose), sharded layout |
@@ -46,12 +46,14 @@ pub const KEY_ROOT: &str = "flockmesh";
 
 /// The wire version chunk. Bump it with any change of a message layout
 /// (field order, field type, variant order) or of a key's shape.
-pub const WIRE_VERSION: &str = "v5";
+pub const WIRE_VERSION: &str = "v6";
 
 /// A cell of the horizontal pose grid: `(⌊x / s⌋, ⌊y / s⌋)` for cell
 /// size `s` (m). Heights are not sharded: fleets spread over the ground,
 /// and one column of cells costs nothing when it is empty.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub struct Cell {
     /// Column, `⌊x / s⌋`.
     pub x: i32,
@@ -242,7 +244,7 @@ pub enum KeyError {
     UnknownTopic {
         /// The key (truncated for display).
         key: String,
-        /// The part after `flockmesh/v5/<fleet>/`.
+        /// The part after `flockmesh/v6/<fleet>/`.
         rest: String,
     },
     /// A cell chunk of a sharded pose key is not a decimal i32.
@@ -297,7 +299,7 @@ impl Keys {
         &self.fleet
     }
 
-    /// `flockmesh/v5/<fleet>`, the prefix of every key of the fleet.
+    /// `flockmesh/v6/<fleet>`, the prefix of every key of the fleet.
     pub fn prefix(&self) -> &str {
         &self.prefix
     }
@@ -430,6 +432,12 @@ impl Keys {
         }
     }
 
+    /// `…/pose/*`: the poses on the flat key only (one chunk: never a
+    /// cell key); in the sharded layout, the UGVs'.
+    pub fn flat_poses(&self) -> String {
+        self.key(format_args!("pose/*"))
+    }
+
     /// `…/pose/**`: every agent's pose, in either layout.
     pub fn all_poses(&self) -> String {
         self.key(format_args!("pose/**"))
@@ -560,31 +568,31 @@ mod tests {
     fn builders_spell_the_documented_keys() {
         let k = keys();
         let id = AgentId::new("uav-1").unwrap();
-        assert_eq!(k.prefix(), "flockmesh/v5/lund");
-        assert_eq!(k.pose(&id), "flockmesh/v5/lund/pose/uav-1");
-        assert_eq!(k.robot_state(&id), "flockmesh/v5/lund/robot/uav-1/state");
-        assert_eq!(k.robot_cmd(&id), "flockmesh/v5/lund/robot/uav-1/cmd");
-        assert_eq!(k.goal(), "flockmesh/v5/lund/goal");
-        assert_eq!(k.obstacles(), "flockmesh/v5/lund/obstacles");
+        assert_eq!(k.prefix(), "flockmesh/v6/lund");
+        assert_eq!(k.pose(&id), "flockmesh/v6/lund/pose/uav-1");
+        assert_eq!(k.robot_state(&id), "flockmesh/v6/lund/robot/uav-1/state");
+        assert_eq!(k.robot_cmd(&id), "flockmesh/v6/lund/robot/uav-1/cmd");
+        assert_eq!(k.goal(), "flockmesh/v6/lund/goal");
+        assert_eq!(k.obstacles(), "flockmesh/v6/lund/obstacles");
         let ob = ObstacleId::new("pillar").unwrap();
-        assert_eq!(k.obstacle(&ob), "flockmesh/v5/lund/obstacle/pillar");
-        assert_eq!(k.candidate(&id), "flockmesh/v5/lund/coord/candidate/uav-1");
-        assert_eq!(k.assignment(), "flockmesh/v5/lund/coord/assignment");
-        assert_eq!(k.estop(), "flockmesh/v5/lund/estop");
-        assert_eq!(k.telemetry(&id), "flockmesh/v5/lund/telemetry/uav-1");
-        assert_eq!(k.sim_clock(), "flockmesh/v5/lund/sim/clock");
-        assert_eq!(k.all_poses(), "flockmesh/v5/lund/pose/**");
+        assert_eq!(k.obstacle(&ob), "flockmesh/v6/lund/obstacle/pillar");
+        assert_eq!(k.candidate(&id), "flockmesh/v6/lund/coord/candidate/uav-1");
+        assert_eq!(k.assignment(), "flockmesh/v6/lund/coord/assignment");
+        assert_eq!(k.estop(), "flockmesh/v6/lund/estop");
+        assert_eq!(k.telemetry(&id), "flockmesh/v6/lund/telemetry/uav-1");
+        assert_eq!(k.sim_clock(), "flockmesh/v6/lund/sim/clock");
+        assert_eq!(k.all_poses(), "flockmesh/v6/lund/pose/**");
         let c = Cell { x: -3, y: 12 };
-        assert_eq!(k.cell_pose(c, &id), "flockmesh/v5/lund/pose/-3/12/uav-1");
-        assert_eq!(k.cell_poses(c), "flockmesh/v5/lund/pose/-3/12/*");
-        assert_eq!(k.all_robot_states(), "flockmesh/v5/lund/robot/*/state");
-        assert_eq!(k.all_robot_cmds(), "flockmesh/v5/lund/robot/*/cmd");
-        assert_eq!(k.all_obstacles(), "flockmesh/v5/lund/obstacle/*");
-        assert_eq!(k.all_candidates(), "flockmesh/v5/lund/coord/candidate/*");
-        assert_eq!(k.all_telemetry(), "flockmesh/v5/lund/telemetry/*");
-        assert_eq!(k.alive(&id), "flockmesh/v5/lund/alive/uav-1");
-        assert_eq!(k.all_alive(), "flockmesh/v5/lund/alive/*");
-        assert_eq!(k.fleet_wildcard(), "flockmesh/v5/lund/**");
+        assert_eq!(k.cell_pose(c, &id), "flockmesh/v6/lund/pose/-3/12/uav-1");
+        assert_eq!(k.cell_poses(c), "flockmesh/v6/lund/pose/-3/12/*");
+        assert_eq!(k.all_robot_states(), "flockmesh/v6/lund/robot/*/state");
+        assert_eq!(k.all_robot_cmds(), "flockmesh/v6/lund/robot/*/cmd");
+        assert_eq!(k.all_obstacles(), "flockmesh/v6/lund/obstacle/*");
+        assert_eq!(k.all_candidates(), "flockmesh/v6/lund/coord/candidate/*");
+        assert_eq!(k.all_telemetry(), "flockmesh/v6/lund/telemetry/*");
+        assert_eq!(k.alive(&id), "flockmesh/v6/lund/alive/uav-1");
+        assert_eq!(k.all_alive(), "flockmesh/v6/lund/alive/*");
+        assert_eq!(k.fleet_wildcard(), "flockmesh/v6/lund/**");
     }
 
     #[test]
@@ -601,13 +609,13 @@ mod tests {
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v5"),
+            parse_key("flockmesh/v6"),
             Err(KeyError::BadFleet {
                 source: IdError::Empty { .. },
                 ..
             })
         ));
-        let err = parse_key("flockmesh/v5/lund/pose/*").unwrap_err();
+        let err = parse_key("flockmesh/v6/lund/pose/*").unwrap_err();
         assert!(
             matches!(
                 &err,
@@ -619,22 +627,22 @@ mod tests {
             "{err}"
         );
         assert_eq!(
-            parse_key("flockmesh/v5/lund/pose/a/b"),
+            parse_key("flockmesh/v6/lund/pose/a/b"),
             Err(KeyError::UnknownTopic {
-                key: "flockmesh/v5/lund/pose/a/b".into(),
+                key: "flockmesh/v6/lund/pose/a/b".into(),
                 rest: "pose/a/b".into()
             })
         );
         assert!(matches!(
-            parse_key("flockmesh/v5/lund"),
+            parse_key("flockmesh/v6/lund"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v5/lund/goal/"),
+            parse_key("flockmesh/v6/lund/goal/"),
             Err(KeyError::UnknownTopic { .. })
         ));
         assert!(matches!(
-            parse_key("flockmesh/v5/lund/robot/x/odom"),
+            parse_key("flockmesh/v6/lund/robot/x/odom"),
             Err(KeyError::UnknownTopic { .. })
         ));
     }
@@ -645,7 +653,7 @@ mod tests {
         // only the first four chunks after the fleet, so a sharded pose key
         // with more was taken for the pose of its fourth chunk.
         for extra in ["pose/-3/11/h/v4", "pose/0/0/uav1/x/y", "robot/a/state/x"] {
-            let key = format!("flockmesh/v5/lund/{extra}");
+            let key = format!("flockmesh/v6/lund/{extra}");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::UnknownTopic { rest, .. } if rest == extra),
@@ -697,7 +705,7 @@ mod tests {
         let parsed = parse_key(&k.cell_pose(c, &id)).unwrap();
         assert_eq!(parsed.topic, Topic::CellPose { cell: c, id });
         for bad in ["+1", "01", "1.5", "x", "99999999999"] {
-            let key = format!("flockmesh/v5/lund/pose/{bad}/0/uav1");
+            let key = format!("flockmesh/v6/lund/pose/{bad}/0/uav1");
             let err = parse_key(&key).unwrap_err();
             assert!(
                 matches!(&err, KeyError::BadCell { chunk, .. } if chunk == bad),

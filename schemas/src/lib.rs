@@ -39,7 +39,7 @@
 //!     phase: FlightPhase::Flying,
 //! };
 //! let bytes = encode(&pose)?;
-//! assert_eq!(keys.pose(&me), "flockmesh/v5/lund/pose/uav-1");
+//! assert_eq!(keys.pose(&me), "flockmesh/v6/lund/pose/uav-1");
 //! assert_eq!(decode::<Pose>(&bytes)?, pose);
 //!
 //! // A NaN never reaches the wire, and the error names the field.

@@ -18,6 +18,7 @@ use crate::bounded;
 pub use crate::common::{CmdMode, Header, Stamp};
 pub use crate::flight::{Flight, FlightOrder, FlightPhase, NotReady};
 use crate::id::{AgentId, ObstacleId};
+use crate::keys::Cell;
 use crate::limits;
 pub use crate::telemetry::{AssignmentRef, Telemetry};
 use crate::validate::Violation;
@@ -267,6 +268,15 @@ pub struct SimClock {
     /// An agent that left (its `alive/<id>` token went) leaves the roster.
     #[serde(deserialize_with = "bounded::roster")]
     pub roster: Vec<AgentId>,
+    /// Sharded lockstep: for each roster member, in roster order, the grid
+    /// [`Cell`] its pose of this tick is published under (`None`: it
+    /// publishes under the flat `pose/<id>`, as a UGV does, and everyone
+    /// waits for it). An agent waits for the poses of the members in the
+    /// cells around its own rather than for the whole roster. Empty: the
+    /// flat layout, every agent waits for every roster pose. Either empty
+    /// or as long as `roster`.
+    #[serde(deserialize_with = "bounded::roster")]
+    pub cells: Vec<Option<Cell>>,
 }
 
 pub(crate) mod sealed {
@@ -497,7 +507,14 @@ message!(SimClock, |m, path| {
     non_negative(m.t_s, &path.field("t_s"))?;
     let roster = path.field("roster");
     max_len(m.roster.len(), limits::MAX_NEIGHBOURS, &roster)?;
-    sorted_ids(&m.roster, &roster)
+    sorted_ids(&m.roster, &roster)?;
+    if !m.cells.is_empty() && m.cells.len() != m.roster.len() {
+        return Err(path.field("cells").error(Violation::LengthMismatch {
+            len: m.cells.len(),
+            expected: m.roster.len(),
+        }));
+    }
+    Ok(())
 });
 
 /// Ids strictly ascending: no repeat, no disorder.

@@ -148,7 +148,7 @@ mod tests {
     #[test]
     fn logs_once_per_interval_per_sender_and_reports_suppressed() {
         let mut c = RejectCounter::new();
-        let a = "flockmesh/v5/f/pose/a";
+        let a = "flockmesh/v6/f/pose/a";
         let v = c.record(a, Duration::ZERO);
         assert_eq!(
             v,

@@ -168,6 +168,14 @@ pub enum Violation {
         /// The value.
         value: f64,
     },
+    /// A list that must be as long as another is not.
+    #[error("length {len} does not match the {expected} it must have")]
+    LengthMismatch {
+        /// The length found.
+        len: usize,
+        /// The length it must have.
+        expected: usize,
+    },
     /// A direction too short to have one.
     #[error("a direction of norm {norm:e} is too short (at least {min:e})")]
     TooShort {

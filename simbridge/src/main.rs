@@ -197,9 +197,11 @@ struct RunArgs {
     /// agent off the roster].
     #[arg(long, value_name = "MS", value_parser = clap::value_parser!(u64).range(100..=600_000))]
     lease_ms: Option<u64>,
-    /// Mesh realtime: sharded pose keys with cells this wide (m, at least
-    /// the interaction range r): each UAV agent subscribes to the 3 x 3
-    /// cells around it instead of every pose [default: the flat layout].
+    /// Mesh: sharded pose keys with cells this wide (m, at least the
+    /// interaction range r): each UAV agent subscribes to the 3 x 3 cells
+    /// around it instead of every pose; in lockstep the clock names every
+    /// UAV's cell and an agent waits only for those around its own
+    /// [default: the flat layout].
     #[arg(long, value_name = "M")]
     pose_cell_m: Option<f64>,
     /// Mesh lockstep: seconds a tick may go without progress (no pose and

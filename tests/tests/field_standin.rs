@@ -145,8 +145,8 @@ fn ten_crazyflies_take_off_flock_and_land_one_on_its_ugv() {
         "--no-multicast-scouting",
     ];
     let listen = open_client(&endpoint).unwrap();
-    let telemetry = Recorder::new(&listen, "flockmesh/v5/field/telemetry/*").unwrap();
-    let states = Recorder::new(&listen, "flockmesh/v5/field/robot/*/state").unwrap();
+    let telemetry = Recorder::new(&listen, "flockmesh/v6/field/telemetry/*").unwrap();
+    let states = Recorder::new(&listen, "flockmesh/v6/field/robot/*/state").unwrap();
     let look = || seen(&telemetry, &states);
 
     // The stand-in room: the Crazyflie bridge writes where each stand-in

@@ -102,18 +102,48 @@ fn a_sharded_group_keeps_its_formation_across_cells() {
     assert!(fan.iter().all(|f| (1.7..2.3).contains(f)), "fan-in {fan:?}");
 }
 
+/// Sharded lockstep: the clock names each UAV's cell, so an agent waits
+/// only for the poses of its neighbourhood; the run is still the pure
+/// runner's, byte for byte, and each agent hears its own group only (after
+/// its first tick, which takes every pose while its cells come into force).
 #[test]
-fn sharded_keys_are_refused_in_lockstep_and_below_r() {
+fn sharded_lockstep_equals_pure_and_hears_only_its_group() {
     let dir = tempfile::tempdir().unwrap();
     let scenario = write_file(dir.path(), "two-groups.toml", &two_groups()).unwrap();
-    for (mode, cell, want) in [
-        ("lockstep", "4", "sharded pose keys are realtime only"),
-        (
-            "realtime",
-            "1",
-            "pose_cell_m = 1 (r = 3.5): must be at least the interaction range r",
-        ),
-    ] {
+    let (mesh, pure) = (dir.path().join("mesh"), dir.path().join("pure"));
+    let mut sim = launch(
+        &scenario,
+        "lockstep",
+        &mesh,
+        &["--pose-cell-m", "4", "--duration", "4"],
+    )
+    .unwrap();
+    let status = sim.wait(Duration::from_secs(300)).unwrap();
+    assert!(status.success(), "{status}\n{}", sim.logs());
+    let mut pure_run = launch(&scenario, "pure", &pure, &["--duration", "4"]).unwrap();
+    assert!(pure_run.wait(Duration::from_secs(120)).unwrap().success());
+    let (a, b) = (
+        std::fs::read(mesh.join("trajectory.csv")).unwrap(),
+        std::fs::read(pure.join("trajectory.csv")).unwrap(),
+    );
+    assert!(a == b, "the sharded lockstep run is not the pure run");
+    for id in ["uav1", "uav2", "uav3", "uav4", "uav5", "uav6"] {
+        // 200 steps: 2 poses each, plus the 5 of the first tick.
+        let per_step = fan_in(&mesh, id);
+        assert!(
+            (1.9..2.2).contains(&per_step),
+            "{id}: {per_step} poses per step"
+        );
+    }
+}
+
+#[test]
+fn sharded_keys_below_r_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = write_file(dir.path(), "two-groups.toml", &two_groups()).unwrap();
+    for mode in ["lockstep", "realtime"] {
+        let want = "pose_cell_m = 1 (r = 3.5): must be at least the interaction range r";
+        let cell = "1";
         let run = dir.path().join(format!("{mode}-{cell}"));
         let mut sim = launch(&scenario, mode, &run, &["--pose-cell-m", cell]).unwrap();
         // Refused before any agent starts.

@@ -444,6 +444,7 @@ fn a_spoofed_clock_does_not_move_a_lockstep_run() {
                     dt_s: 0.02,
                     t_s: tick as f64 * 0.02,
                     roster: roster.clone(),
+                    cells: Vec::new(),
                 };
                 put(session, k.sim_clock(), encode(&clock).unwrap());
             }

@@ -331,13 +331,6 @@ impl AgentConfig {
                         .into(),
                 });
             }
-            Some(c) if timing == Timing::Lockstep => {
-                return Err(invalid(
-                    "pose_cell_m",
-                    c,
-                    "realtime only (a lockstep tick waits for every roster pose)",
-                ));
-            }
             Some(c) => Some(c),
         };
         let formation = match raw.formation.kind.as_deref().unwrap_or("lattice") {

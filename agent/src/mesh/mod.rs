@@ -13,6 +13,7 @@
 //! poses and robot states, which the shell hands over at each wake-up
 //! without being woken by every sample.
 
+mod clock;
 pub mod driver;
 pub mod inbox;
 pub mod near;
@@ -296,19 +297,29 @@ async fn run_inner(
     };
 
     // Sharded UAVs subscribe to the cells around them as they move
-    // (`shard`); everyone else to every pose.
+    // (`shard`) and to the flat key (the UGVs'); everyone else to every pose.
     let sharded_uav = config.pose_cell_m.is_some() && config.kind == RobotKind::Uav;
-    let shards = config.pose_cell_m.map(|size| {
+    let shards = config.pose_cell_m.filter(|_| sharded_uav).map(|size| {
         Shards::new(
             session.clone(),
             keys.clone(),
             id.clone(),
             size,
             congestion,
-            sharded_uav,
+            true,
             sink(Source::Pose),
         )
+        .with_seal(seal.clone(), !realtime)
+        .with_margin(if realtime {
+            0.0
+        } else {
+            shard::lockstep_margin(&config, size)
+        })
     });
+    let mut shards = shards;
+    if let (Some(s), false) = (shards.as_mut(), realtime) {
+        s.open_wide().await?;
+    }
     let mut subscribers = Vec::new();
     for (source, key) in [
         (Source::State, driver.state_key().to_owned()),
@@ -320,9 +331,10 @@ async fn run_inner(
         (Source::Assignment, keys.assignment()),
         (Source::Clock, keys.sim_clock()),
     ] {
-        if source == Source::Pose && sharded_uav {
-            continue;
-        }
+        let key = match source {
+            Source::Pose if sharded_uav => keys.flat_poses(),
+            _ => key,
+        };
         let tx = sink(source);
         // Sealed: what only the launcher or a fellow agent of the run may
         // say (the clock, the robot's state, lockstep poses).
@@ -338,6 +350,7 @@ async fn run_inner(
                 let attachment = sample.attachment().map(|a| a.to_bytes());
                 let input = match &sealed {
                     Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
+                    _ if source == Source::Clock => clock::input(key, &sample.payload().to_bytes()),
                     _ => Input::Sample {
                         source,
                         key,

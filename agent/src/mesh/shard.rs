@@ -5,12 +5,31 @@
 //! its load grows with the fleet; the flocking law only needs the
 //! neighbours within r. With cells at least r wide, the nine cells around
 //! the own one hold every neighbour, and an agent's fan-in depends on the
-//! density around it only. [`plan`] (pure) says which subscriptions to add
-//! and drop when the agent changes cell; [`Shards`] applies it to a Zenoh
+//! density around it only. [`wanted`] (pure) says which cells to subscribe
+//! to at a position; [`Shards`] applies it to a Zenoh
 //! session, declaring the new subscribers before undeclaring the old ones
 //! so no neighbour is missed across the move.
+//!
+//! In lockstep a missed pose stalls the tick, so the subscriptions run
+//! ahead of the agent: it subscribes to the 3 × 3 cells around every point
+//! within a margin of its position ([`wanted`]; the margin covers how far
+//! it can move before a subscription made now is sure to be in force).
+//! Why that suffices: a subscription declared while the agent computes
+//! tick t reaches the router before the agent's command of t does (one
+//! link, in order), and the simbridge sends the clock of t + 1 only once
+//! it has every command of t; so from t + 1 on every pose is routed to it.
+//! The 3 × 3 cells the agent needs at t + 1 lie within the margin of where
+//! it was at t. A UGV publishes on the flat key (every agent needs the
+//! UGVs: a landing UAV looks for the nearest deck), which a sharded UAV
+//! also subscribes to (`pose/*`, one chunk: never a cell key).
+//!
+//! Before its first tick a lockstep agent does not know where it is, and
+//! cells it subscribes to at that tick are not sure to be in force for it;
+//! so it starts with every pose (`pose/**`, [`Shards::open_wide`]) and
+//! drops that subscription at its second pose, once its cells are in force.
+//! A start (or a restart) costs one tick of the flat layout's fan-in.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
 use flockmesh_schemas::{AgentId, Cell, Keys};
 use tracing::debug;
@@ -18,21 +37,37 @@ use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::CongestionControl;
 
 use flockmesh_coordinator::net::zerr;
+use flockmesh_coordinator::seal::Seal;
 
 use super::{Arrival, Sink};
 use crate::runtime::node::{Input, Source};
 
-/// Cells to subscribe to and to drop when the own cell goes from `old` to
-/// `new` (both sorted).
-pub fn plan(old: Option<Cell>, new: Cell) -> (Vec<Cell>, Vec<Cell>) {
-    let want: std::collections::BTreeSet<Cell> = new.neighbourhood().into_iter().collect();
-    let had: std::collections::BTreeSet<Cell> = old
-        .map(|c| c.neighbourhood().into_iter().collect())
-        .unwrap_or_default();
-    (
-        want.difference(&had).copied().collect(),
-        had.difference(&want).copied().collect(),
-    )
+/// The cells to subscribe to at `q` for cell size `size` and `margin`
+/// (m): the 3 × 3 neighbourhood of every cell a point within `margin` (per
+/// axis) of `q` is in. With no margin, the neighbourhood of `q`'s cell.
+pub fn wanted(q: [f64; 3], size: f64, margin: f64) -> BTreeSet<Cell> {
+    let lo = Cell::of([q[0] - margin, q[1] - margin, q[2]], size);
+    let hi = Cell::of([q[0] + margin, q[1] + margin, q[2]], size);
+    let mut out = BTreeSet::new();
+    for x in lo.x.saturating_sub(1)..=hi.x.saturating_add(1) {
+        for y in lo.y.saturating_sub(1)..=hi.y.saturating_add(1) {
+            out.insert(Cell { x, y });
+        }
+    }
+    out
+}
+
+/// How far ahead (m) a lockstep agent's subscriptions must reach: twice
+/// the farthest it can move between the tick a subscription is made and
+/// the tick whose poses it needs (`neighbour_delay_ticks` + 2 steps at its
+/// speed limit), plus 5 cm for measurement noise; a quarter cell without a
+/// speed limit.
+pub fn lockstep_margin(config: &crate::config::AgentConfig, size: f64) -> f64 {
+    let steps = config.neighbour_delay_ticks.saturating_add(2) as f64;
+    match config.limits.max_speed {
+        Some(v) => 2.0 * steps * v / config.rate_hz + 0.05,
+        None => size / 4.0,
+    }
 }
 
 /// The own cell's publisher and, for a UAV, the neighbourhood's subscribers.
@@ -44,9 +79,22 @@ pub(super) struct Shards {
     congestion: CongestionControl,
     /// Subscribe to the neighbourhood (UAVs); a UGV subscribes to every pose.
     follow: bool,
+    /// How far ahead of the agent the subscriptions reach (m; lockstep).
+    margin: f64,
+    /// The corner cells of the subscribed range, to skip the set
+    /// arithmetic while the range stays the same.
+    range: Option<(Cell, Cell)>,
     tx: Sink,
+    /// The run's seal: attached to every pose, and required of every pose
+    /// received when `check_seal` (lockstep, as on the flat key).
+    seal: Option<Seal>,
+    check_seal: bool,
     own: Option<(Cell, Publisher<'static>)>,
     subs: BTreeMap<Cell, Subscriber<()>>,
+    /// Lockstep, until the cells are in force: every pose.
+    wide: Option<Subscriber<()>>,
+    /// Poses published so far.
+    published: u64,
     /// Cell changes so far.
     pub(super) moves: u64,
 }
@@ -70,11 +118,31 @@ impl Shards {
             size,
             congestion,
             follow,
+            margin: 0.0,
+            range: None,
             tx,
+            seal: None,
+            check_seal: false,
             own: None,
             subs: BTreeMap::new(),
+            wide: None,
+            published: 0,
             moves: 0,
         }
+    }
+
+    /// Attaches `seal` to the poses; with `check`, drops a received pose
+    /// without it (counted by the node).
+    pub(super) fn with_seal(mut self, seal: Option<Seal>, check: bool) -> Self {
+        self.seal = seal;
+        self.check_seal = check;
+        self
+    }
+
+    /// Subscriptions that run `margin` metres ahead of the agent (lockstep).
+    pub(super) fn with_margin(mut self, margin: f64) -> Self {
+        self.margin = margin.max(0.0);
+        self
     }
 
     /// Publishes `bytes` (the pose at `q`) under the cell of `q`, moving
@@ -82,11 +150,23 @@ impl Shards {
     pub(super) async fn publish(&mut self, q: [f64; 3], bytes: Vec<u8>) -> anyhow::Result<()> {
         let cell = Cell::of(q, self.size);
         let old = self.own.as_ref().map(|(c, _)| *c);
+        if self.follow {
+            self.follow_to(q).await?;
+        }
+        self.published += 1;
+        if self.published >= 2 {
+            if let Some(w) = self.wide.take() {
+                let _ = w.undeclare().await;
+            }
+        }
         if old != Some(cell) {
             self.enter(old, cell).await?;
         }
         if let Some((_, p)) = &self.own {
-            p.put(bytes).await.map_err(zerr("publishing the pose"))?;
+            p.put(bytes)
+                .attachment(self.seal.as_ref().map(|s| s.as_bytes().to_vec()))
+                .await
+                .map_err(zerr("publishing the pose"))?;
         }
         Ok(())
     }
@@ -105,25 +185,66 @@ impl Shards {
         if let Some((_, p)) = self.own.replace((cell, publisher)) {
             let _ = p.undeclare().await;
         }
-        if !self.follow {
+        Ok(())
+    }
+
+    /// Subscribes to every pose until the cells are in force (lockstep).
+    pub(super) async fn open_wide(&mut self) -> anyhow::Result<()> {
+        let key = self.keys.all_poses();
+        let sub = self.subscribe(key).await?;
+        self.wide = Some(sub);
+        Ok(())
+    }
+
+    /// A subscriber handing `key`'s poses to the node (sealed as set).
+    async fn subscribe(&self, key: String) -> anyhow::Result<Subscriber<()>> {
+        let tx = self.tx.clone();
+        let seal = self.seal.clone().filter(|_| self.check_seal);
+        self.session
+            .declare_subscriber(key.clone())
+            .callback(move |sample: zenoh::sample::Sample| {
+                let key = sample.key_expr().as_str().to_owned();
+                let attachment = sample.attachment().map(|a| a.to_bytes());
+                let input = match &seal {
+                    Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
+                    _ => Input::Sample {
+                        source: Source::Pose,
+                        key,
+                        bytes: sample.payload().to_bytes().into_owned(),
+                    },
+                };
+                tx.send(Arrival::Input(input));
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
+    }
+
+    /// Moves the subscriptions to [`wanted`] at `q`: the new ones are
+    /// declared before the old ones go.
+    async fn follow_to(&mut self, q: [f64; 3]) -> anyhow::Result<()> {
+        let m = self.margin;
+        let corners = (
+            Cell::of([q[0] - m, q[1] - m, q[2]], self.size),
+            Cell::of([q[0] + m, q[1] + m, q[2]], self.size),
+        );
+        if self.range == Some(corners) {
             return Ok(());
         }
-        let (add, drop) = plan(old, cell);
+        self.range = Some(corners);
+        let want = wanted(q, self.size, m);
+        let add: Vec<Cell> = want
+            .iter()
+            .filter(|c| !self.subs.contains_key(c))
+            .copied()
+            .collect();
+        let drop: Vec<Cell> = self
+            .subs
+            .keys()
+            .filter(|c| !want.contains(c))
+            .copied()
+            .collect();
         for c in add {
-            let key = self.keys.cell_poses(c);
-            let tx = self.tx.clone();
-            let sub = self
-                .session
-                .declare_subscriber(key.clone())
-                .callback(move |sample: zenoh::sample::Sample| {
-                    tx.send(Arrival::Input(Input::Sample {
-                        source: Source::Pose,
-                        key: sample.key_expr().as_str().to_owned(),
-                        bytes: sample.payload().to_bytes().into_owned(),
-                    }));
-                })
-                .await
-                .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+            let sub = self.subscribe(self.keys.cell_poses(c)).await?;
             self.subs.insert(c, sub);
         }
         for c in drop {
@@ -142,6 +263,9 @@ impl Shards {
         for (_, s) in self.subs {
             let _ = s.undeclare().await;
         }
+        if let Some(w) = self.wide {
+            let _ = w.undeclare().await;
+        }
     }
 }
 
@@ -150,36 +274,31 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_first_cell_subscribes_its_neighbourhood() {
-        let c = Cell { x: 0, y: 0 };
-        let (add, drop) = plan(None, c);
-        assert_eq!(add.len(), 9);
-        assert!(drop.is_empty());
-    }
-
-    #[test]
-    fn a_move_swaps_one_row_and_a_diagonal_move_five_cells() {
-        let (add, drop) = plan(Some(Cell { x: 0, y: 0 }), Cell { x: 1, y: 0 });
-        assert_eq!(
-            add,
-            vec![
-                Cell { x: 2, y: -1 },
-                Cell { x: 2, y: 0 },
-                Cell { x: 2, y: 1 }
-            ]
-        );
-        assert_eq!(
-            drop,
-            vec![
-                Cell { x: -1, y: -1 },
-                Cell { x: -1, y: 0 },
-                Cell { x: -1, y: 1 }
-            ]
-        );
-        let (add, drop) = plan(Some(Cell { x: 0, y: 0 }), Cell { x: 1, y: 1 });
-        assert_eq!((add.len(), drop.len()), (5, 5));
-        let (add, drop) = plan(Some(Cell { x: 0, y: 0 }), Cell { x: 0, y: 0 });
-        assert!(add.is_empty() && drop.is_empty());
+    fn the_wanted_cells_cover_every_neighbourhood_within_the_margin() {
+        let s = 4.0;
+        // No margin: the 3 x 3 of the own cell.
+        let q = [1.0, 1.0, 1.0];
+        let w = wanted(q, s, 0.0);
+        assert_eq!(w.len(), 9);
+        assert!(Cell::of(q, s).neighbourhood().iter().all(|c| w.contains(c)));
+        // Far from every border the margin adds nothing; near one it adds
+        // the next row.
+        assert_eq!(wanted([2.0, 2.0, 1.0], s, 0.5).len(), 9);
+        assert_eq!(wanted([3.8, 2.0, 1.0], s, 0.5).len(), 12);
+        assert_eq!(wanted([3.8, 3.8, 1.0], s, 0.5).len(), 16);
+        // Property: every point within the margin has its 3 x 3 inside.
+        for i in -30..30 {
+            for j in -30..30 {
+                let q = [f64::from(i) * 0.29, f64::from(j) * 0.31, 1.0];
+                let w = wanted(q, s, 0.3);
+                for k in 0..8 {
+                    let a = f64::from(k) * std::f64::consts::TAU / 8.0;
+                    let p = [q[0] + 0.3 * a.cos(), q[1] + 0.3 * a.sin(), 1.0];
+                    let n = Cell::of(p, s).neighbourhood();
+                    assert!(n.iter().all(|c| w.contains(c)), "{q:?} -> {p:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -14,8 +14,17 @@
 //! off the roster). An agent that did not see the clock of t − d (it
 //! started later) needs nothing of that tick. So what a tick waits for is
 //! a function of the ticks, never of who happened to be fast.
+//!
+//! In the sharded layout the clock also says under which grid cell each
+//! roster member publishes its pose of the tick (`SimClock::cells`); a UAV
+//! then requires only the members in the 3 × 3 cells around its own (and
+//! every member on the flat key, the UGVs): every robot within r of it,
+//! without waiting for, or receiving, the rest of the fleet.
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
+
+use flockmesh_schemas::{Cell, SimClock};
 
 use crate::runtime::neighbours::PoseSample;
 
@@ -27,7 +36,9 @@ pub const DEFAULT_DEPTH: usize = 8;
 pub struct PoseBuffer {
     depth: usize,
     by_id: BTreeMap<String, BTreeMap<u64, PoseSample>>,
-    rosters: BTreeMap<u64, Vec<String>>,
+    /// The clock of each recent tick (its roster and cells), shared: a
+    /// host's agents hold the one decoded clock, not a copy each.
+    rosters: BTreeMap<u64, Arc<SimClock>>,
 }
 
 impl PoseBuffer {
@@ -61,10 +72,10 @@ impl PoseBuffer {
         self.rosters.clear();
     }
 
-    /// Records the roster of the clock of `tick`; the newest `depth` ticks
-    /// are kept.
-    pub fn record_roster(&mut self, tick: u64, roster: Vec<String>) {
-        self.rosters.insert(tick, roster);
+    /// Records the clock of `tick` (its roster and cells); the newest
+    /// `depth` ticks are kept.
+    pub fn record_roster(&mut self, tick: u64, clock: Arc<SimClock>) {
+        self.rosters.insert(tick, clock);
         while self.rosters.len() > self.depth {
             self.rosters.pop_first();
         }
@@ -72,15 +83,36 @@ impl PoseBuffer {
 
     /// Whose pose of `needed` a tick with `roster` uses and waits for: the
     /// ids of `roster` other than `own` that were also in the roster of
-    /// `needed`; none if that roster was not seen. In roster order.
-    pub fn required(&self, roster: &[String], own: &str, needed: u64) -> Vec<String> {
+    /// `needed`; none if that roster was not seen. With `near` (a sharded
+    /// UAV: the cells around its own) and cells in the clock of `needed`,
+    /// only those whose pose of `needed` was published in one of `near`
+    /// or on the flat key. In roster order.
+    pub fn required(
+        &self,
+        roster: &[flockmesh_schemas::AgentId],
+        own: &str,
+        needed: u64,
+        near: Option<&[Cell; 9]>,
+    ) -> Vec<String> {
         let Some(then) = self.rosters.get(&needed) else {
             return Vec::new();
         };
+        let cells = (!then.cells.is_empty() && then.cells.len() == then.roster.len())
+            .then_some(&then.cells);
         roster
             .iter()
-            .filter(|id| id.as_str() != own && then.contains(id))
-            .cloned()
+            .filter(|id| id.as_str() != own)
+            .filter(|id| {
+                // Rosters are sorted (the wire checks it).
+                let Ok(j) = then.roster.binary_search(id) else {
+                    return false;
+                };
+                match (near, cells) {
+                    (Some(near), Some(cells)) => cells[j].is_none_or(|c| near.contains(&c)),
+                    _ => true,
+                }
+            })
+            .map(|id| id.as_str().to_owned())
             .collect()
     }
 
@@ -130,25 +162,66 @@ mod tests {
         v.iter().map(|s| (*s).to_owned()).collect()
     }
 
+    fn agent_ids(v: &[&str]) -> Vec<flockmesh_schemas::AgentId> {
+        v.iter()
+            .map(|s| flockmesh_schemas::AgentId::new(*s).unwrap())
+            .collect()
+    }
+
+    fn clock(tick: u64, roster: &[&str], cells: Vec<Option<Cell>>) -> Arc<SimClock> {
+        Arc::new(SimClock {
+            header: flockmesh_schemas::Header::new(
+                flockmesh_schemas::AgentId::new("simbridge").unwrap(),
+                tick,
+                Stamp::Tick(tick),
+            ),
+            tick,
+            dt_s: 0.02,
+            t_s: tick as f64 * 0.02,
+            roster: agent_ids(roster),
+            cells,
+        })
+    }
+
     #[test]
     fn a_tick_requires_those_in_the_roster_of_the_tick_it_reads() {
         let mut b = PoseBuffer::new(4);
         // "c" was restarted at tick 3; "b" paused from tick 2 to tick 4.
-        b.record_roster(1, ids(&["a", "b", "me"]));
-        b.record_roster(2, ids(&["a", "me"]));
-        b.record_roster(3, ids(&["a", "c", "me"]));
-        b.record_roster(4, ids(&["a", "b", "c", "me"]));
-        let now = ids(&["a", "b", "c", "me"]);
+        b.record_roster(1, clock(1, &["a", "b", "me"], vec![]));
+        b.record_roster(2, clock(2, &["a", "me"], vec![]));
+        b.record_roster(3, clock(3, &["a", "c", "me"], vec![]));
+        b.record_roster(4, clock(4, &["a", "b", "c", "me"], vec![]));
+        let now = agent_ids(&["a", "b", "c", "me"]);
         // No delay: everyone of the tick.
-        assert_eq!(b.required(&now, "me", 4), ids(&["a", "b", "c"]));
+        assert_eq!(b.required(&now, "me", 4, None), ids(&["a", "b", "c"]));
         // Reading tick 1: "c" did not exist then, "b" did.
-        assert_eq!(b.required(&now, "me", 1), ids(&["a", "b"]));
+        assert_eq!(b.required(&now, "me", 1, None), ids(&["a", "b"]));
         // Reading tick 2: "b" was paused.
-        assert_eq!(b.required(&now, "me", 2), ids(&["a"]));
+        assert_eq!(b.required(&now, "me", 2, None), ids(&["a"]));
         // A tick this agent never saw (it started later): nothing.
-        assert!(b.required(&now, "me", 0).is_empty());
+        assert!(b.required(&now, "me", 0, None).is_empty());
         // Only the newest `depth` rosters are kept.
-        b.record_roster(5, now.clone());
-        assert!(b.required(&now, "me", 1).is_empty());
+        b.record_roster(5, clock(5, &["a", "b", "c", "me"], vec![]));
+        assert!(b.required(&now, "me", 1, None).is_empty());
+    }
+
+    #[test]
+    fn a_sharded_tick_requires_the_cells_around_its_own_and_the_flat_keys() {
+        let mut b = PoseBuffer::new(4);
+        let c = |x, y| Some(Cell { x, y });
+        // "a" next door, "b" two cells away, "g" a UGV on the flat key.
+        let roster = ["a", "b", "g", "me"];
+        b.record_roster(7, clock(7, &roster, vec![c(1, 1), c(2, 0), None, c(0, 0)]));
+        let now = agent_ids(&roster);
+        let near = Cell { x: 0, y: 0 }.neighbourhood();
+        assert_eq!(b.required(&now, "me", 7, Some(&near)), ids(&["a", "g"]));
+        // Without `near` (a UGV, or the flat layout): everyone.
+        assert_eq!(b.required(&now, "me", 7, None), ids(&["a", "b", "g"]));
+        // A clock without cells (the flat layout) filters nothing.
+        b.record_roster(8, clock(8, &roster, vec![]));
+        assert_eq!(
+            b.required(&now, "me", 8, Some(&near)),
+            ids(&["a", "b", "g"])
+        );
     }
 }

@@ -13,9 +13,11 @@
 //!
 //! No clock, no IO: the caller hands in the time.
 
+use std::collections::BTreeSet;
+use std::sync::Arc;
 use std::time::Duration;
 
-use flockmesh_schemas::SimClock;
+use flockmesh_schemas::{Cell, SimClock};
 
 use crate::runtime::buffer::{self, PoseBuffer};
 use crate::runtime::neighbours::PoseSample;
@@ -24,13 +26,17 @@ use crate::runtime::neighbours::PoseSample;
 /// clustering tick, for the leader's assignment of the tick).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pending {
-    /// The clock sample that started the tick.
-    pub clock: SimClock,
+    /// The clock sample that started the tick (shared with the buffer and,
+    /// in a host, with the other agents of the process).
+    pub clock: Arc<SimClock>,
     /// The tick whose poses the step uses (`tick − delay`).
     pub needed: u64,
     /// Whose pose of `needed` the tick uses and waits for
     /// ([`PoseBuffer::required`]), in roster order.
     pub required: Vec<String>,
+    /// Those of `required` whose pose is not here yet: a tick of a large
+    /// roster must not rescan it at every arrival.
+    pub missing: BTreeSet<String>,
     /// When to say (again) that the tick is still waiting.
     pub deadline: Duration,
     /// The coordinator already ran for this tick.
@@ -77,6 +83,9 @@ pub struct Lockstep {
     /// The tick stamp of the latest own state, and whether the failsafe
     /// has been told of it.
     own_tick: Option<(u64, bool)>,
+    /// A sharded UAV: wait only for the roster members in the cells
+    /// around the own one (when the clock carries cells).
+    by_cells: bool,
 }
 
 impl Lockstep {
@@ -95,7 +104,17 @@ impl Lockstep {
             last_tick: None,
             dt_s: 0.0,
             own_tick: None,
+            by_cells: false,
         }
+    }
+
+    /// Waits only for the members in the 3 × 3 cells around the own one
+    /// when the clock carries cells (a UAV in the sharded layout, which
+    /// receives no other poses); a UGV, which clusters the whole fleet,
+    /// keeps waiting for everyone.
+    pub fn by_cells(mut self, on: bool) -> Self {
+        self.by_cells = on;
+        self
     }
 
     /// The latest clock tick (0 before the first).
@@ -128,7 +147,7 @@ impl Lockstep {
     }
 
     /// A clock sample arrived at `now` (a).
-    pub fn begin(&mut self, clock: SimClock, now: Duration) -> Begin {
+    pub fn begin(&mut self, clock: Arc<SimClock>, now: Duration) -> Begin {
         let restarted = self.last_tick.is_some_and(|t| clock.tick < t);
         if restarted {
             self.buffer.clear();
@@ -139,24 +158,37 @@ impl Lockstep {
         self.last_tick = Some(clock.tick);
         self.dt_s = clock.dt_s;
         let t = clock.tick;
-        let roster: Vec<String> = clock
+        self.buffer.record_roster(t, clock.clone());
+        let Ok(me) = clock
             .roster
-            .iter()
-            .map(|id| id.as_str().to_owned())
-            .collect();
-        self.buffer.record_roster(t, roster.clone());
-        if !roster.contains(&self.me) {
+            .binary_search_by(|id| id.as_str().cmp(&self.me))
+        else {
             // What this agent does when it rejoins must not depend on how
             // many ticks went by while it could not keep up.
             self.pending = None;
             return Begin::OffRoster;
-        }
+        };
+        // The own cell this tick: the pure runner looks for neighbours
+        // around the own current position, whatever the delay.
+        let near: Option<[Cell; 9]> = match clock.cells.get(me) {
+            Some(Some(cell)) if self.by_cells => Some(cell.neighbourhood()),
+            _ => None,
+        };
         let needed = t.saturating_sub(self.delay_ticks);
-        let required = self.buffer.required(&roster, &self.me, needed);
+        let required = self
+            .buffer
+            .required(&clock.roster, &self.me, needed, near.as_ref());
+        let missing = self
+            .buffer
+            .missing(&required, needed)
+            .into_iter()
+            .map(str::to_owned)
+            .collect();
         self.pending = Some(Pending {
             clock,
             needed,
             required,
+            missing,
             deadline: now + self.timeout,
             coord_done: false,
         });
@@ -167,6 +199,11 @@ impl Lockstep {
     /// every robot's position of the same, possibly delayed, tick).
     pub fn insert(&mut self, id: &str, tick: u64, sample: PoseSample) {
         self.buffer.insert(id, tick, sample);
+        if let Some(p) = self.pending.as_mut() {
+            if p.needed == tick {
+                p.missing.remove(id);
+            }
+        }
     }
 
     /// The own pose of the pending tick's `needed`, if it was kept.
@@ -177,9 +214,7 @@ impl Lockstep {
 
     /// Every pose the pending tick waits for is here (b).
     pub fn poses_in(&self) -> bool {
-        self.pending
-            .as_ref()
-            .is_some_and(|p| self.buffer.missing(&p.required, p.needed).is_empty())
+        self.pending.as_ref().is_some_and(|p| p.missing.is_empty())
     }
 
     /// The pending tick's required poses, in roster order.
@@ -211,11 +246,11 @@ impl Lockstep {
         Some(Overdue {
             tick: p.clock.tick,
             poses_of_tick: p.needed,
-            missing: self
-                .buffer
-                .missing(&p.required, p.needed)
-                .into_iter()
-                .map(str::to_owned)
+            missing: p
+                .required
+                .iter()
+                .filter(|id| p.missing.contains(*id))
+                .cloned()
                 .collect(),
         })
     }
@@ -250,14 +285,15 @@ mod tests {
     use crate::step::RobotKind;
     use flockmesh_schemas::{AgentId, Header, Stamp};
 
-    fn clock(tick: u64, roster: &[&str]) -> SimClock {
-        SimClock {
+    fn clock(tick: u64, roster: &[&str]) -> Arc<SimClock> {
+        Arc::new(SimClock {
             header: Header::new(AgentId::new("simbridge").unwrap(), tick, Stamp::Tick(tick)),
             tick,
             t_s: tick as f64 * 0.02,
             dt_s: 0.02,
             roster: roster.iter().map(|r| AgentId::new(*r).unwrap()).collect(),
-        }
+            cells: Vec::new(),
+        })
     }
 
     fn sample(x: f64, tick: u64) -> PoseSample {

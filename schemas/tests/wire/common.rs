@@ -203,6 +203,11 @@ pub fn sim_clock() -> SimClock {
         dt_s: 0.02,
         t_s: 0.14,
         roster: vec![id("uav-1"), id("uav-2"), id("ugv-1")],
+        cells: vec![
+            Some(flockmesh_schemas::Cell { x: 0, y: -1 }),
+            Some(flockmesh_schemas::Cell { x: 1, y: 0 }),
+            None,
+        ],
     }
 }
 
@@ -512,6 +517,7 @@ pub fn sim_clock_s() -> impl Strategy<Value = SimClock> {
             dt_s,
             t_s,
             roster: roster.into_iter().collect(),
+            cells: Vec::new(),
         },
     )
 }

@@ -159,9 +159,9 @@ fn ids_that_look_like_key_syntax_cannot_be_built() {
     }
     // What Zenoh thinks of them, for the record: several are valid key
     // expressions with another meaning (wildcards, extra chunks).
-    assert!(keyexpr::new("flockmesh/v5/f/pose/*").is_ok());
-    assert!(keyexpr::new("flockmesh/v5/f/pose/a/b").is_ok());
-    assert!(keyexpr::new("flockmesh/v5/f/pose/a?b").is_err());
+    assert!(keyexpr::new("flockmesh/v6/f/pose/*").is_ok());
+    assert!(keyexpr::new("flockmesh/v6/f/pose/a/b").is_ok());
+    assert!(keyexpr::new("flockmesh/v6/f/pose/a?b").is_err());
 }
 
 #[test]
@@ -171,11 +171,11 @@ fn the_fleet_wildcard_covers_the_whole_fleet_and_nothing_else() {
     let all = ke(&wild);
     assert!(all.includes(ke(&keys.all_poses())));
     assert!(all.includes(ke(&keys.all_robot_states())));
-    assert!(!all.intersects(ke("flockmesh/v5/lund2/goal")));
+    assert!(!all.intersects(ke("flockmesh/v6/lund2/goal")));
     assert!(!all.intersects(ke("flockmesh/v1/lund/goal")));
     // Zenoh's `**` also matches zero chunks, so the bare prefix is covered;
     // no topic is published there.
-    assert!(all.includes(ke("flockmesh/v5/lund")));
+    assert!(all.includes(ke("flockmesh/v6/lund")));
 }
 
 #[test]

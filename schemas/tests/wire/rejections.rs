@@ -721,3 +721,18 @@ fn other_types_are_refused_for_a_payload() {
     // And the reverse direction also fails.
     assert!(decode::<SimClock>(&encode(&common::estop()).unwrap()).is_err());
 }
+
+#[test]
+fn a_clock_whose_cells_do_not_match_its_roster_is_refused() {
+    let mut c = common::sim_clock();
+    c.cells.pop();
+    let err = encode(&c).unwrap_err().to_string();
+    assert!(
+        err.contains("SimClock.cells") && err.contains("length 2") && err.contains("3"),
+        "{err}"
+    );
+    // No cells at all: the flat layout.
+    c.cells.clear();
+    let bytes = encode(&c).unwrap();
+    assert_eq!(decode::<SimClock>(&bytes).unwrap(), c);
+}

@@ -207,12 +207,34 @@ impl<'a> Bridge<'a> {
         Ok(alive)
     }
 
-    /// Step 3 of a lockstep tick.
+    /// Step 3 of a lockstep tick. In the sharded layout (`cell_m`) the
+    /// clock names the cell each UAV's pose of the tick is published under:
+    /// the cell of the measured position the simbridge just sent it, which
+    /// is the position the agent publishes (a UGV's, on the flat key: `None`).
     pub(super) async fn publish_clock(
         &mut self,
         plan: &TickPlan,
         roster: &BTreeSet<String>,
+        cell_m: Option<f64>,
     ) -> Result<()> {
+        let cells = match cell_m {
+            Some(size) => roster
+                .iter()
+                .map(|r| {
+                    let i = self
+                        .ids
+                        .binary_search_by(|a| a.as_str().cmp(r))
+                        .map_err(|_| anyhow!("roster member {r:?} is not in the scenario"))?;
+                    Ok(match self.scenario.agents()[i].kind {
+                        crate::scenario::AgentKind::Uav => {
+                            Some(Cell::of(arr(&plan.measured[i].0), size))
+                        }
+                        crate::scenario::AgentKind::Ugv => None,
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?,
+            None => Vec::new(),
+        };
         let roster = roster.iter().map(|r| id(r)).collect::<Result<Vec<_>>>()?;
         let msg = SimClock {
             header: self.header(Stamp::Tick(plan.tick)),
@@ -220,6 +242,7 @@ impl<'a> Bridge<'a> {
             dt_s: self.scenario.dt_s(),
             t_s: plan.t,
             roster,
+            cells,
         };
         self.put(self.keys.sim_clock(), &msg).await
     }

@@ -53,7 +53,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
 use flockmesh_schemas::{
-    encode, Estop, Goal as WireGoal, Header, Keys, Obstacle as WireObstacle,
+    encode, Cell, Estop, Goal as WireGoal, Header, Keys, Obstacle as WireObstacle,
     Obstacles as WireObstacles, OrientationRef as WireOrientation, RobotCmd, RobotState, Setpoint,
     Shape, SimClock, Stamp, Telemetry, Topic,
 };
@@ -106,10 +106,6 @@ pub fn run_mesh(scenario: &Scenario, options: &MeshOptions) -> Result<RunSummary
             "scenario.neighbour_loss = {}: a lost pose would stall a lockstep tick until its \
              timeout; run it in realtime (each agent's receive-loss stage) or --mode pure",
             scenario.neighbour_loss()
-        ),
-        MeshMode::Lockstep if options.pose_cell_m.is_some() => bail!(
-            "--pose-cell-m: sharded pose keys are realtime only (a lockstep tick waits for \
-             every roster pose, which a sharded agent does not subscribe to)"
         ),
         _ => {}
     }
@@ -420,7 +416,7 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
             bridge.publish_tick(&sim, &plan, options.mode).await?;
             let outputs = match options.mode {
                 MeshMode::Lockstep => {
-                    bridge.publish_clock(&plan, roster.members()).await?;
+                    bridge.publish_clock(&plan, roster.members(), options.pose_cell_m).await?;
                     let outputs = tokio::select! {
                         r = collect_tick(&mut rx, TickWait { scenario, plan: &plan, timeout: options.tick_timeout, children: &children }, &mut roster, &mut sim, &mut coord_watch) => r?,
                         sig = signals.recv() => bail!("interrupted by {sig} at tick {}", plan.tick),

@@ -55,7 +55,8 @@ pub struct MeshOptions {
     /// lockstep.
     pub lease_ms: Option<u64>,
     /// Sharded pose keys with this cell size (m) in every agent file
-    /// (`pose_cell_m`, realtime only); `None`: the flat layout.
+    /// (`pose_cell_m`; in lockstep the clock names every UAV's cell);
+    /// `None`: the flat layout.
     pub pose_cell_m: Option<f64>,
 }
 

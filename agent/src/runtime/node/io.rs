@@ -54,6 +54,10 @@ pub enum Input {
         /// Its payload.
         bytes: Vec<u8>,
     },
+    /// A lockstep clock the shell already decoded: a process decodes each
+    /// clock once for all the agents it hosts (a roster of a thousand ids
+    /// is most of a tick's decoding) and hands each the same one.
+    Clock(std::sync::Arc<flockmesh_schemas::SimClock>),
     /// An `alive/<id>` liveliness token went.
     AliveGone(String),
     /// A `coord/candidate/<id>` token appeared (`true`) or went.

@@ -144,7 +144,10 @@ impl Node {
                     ..NeighbourConfig::default()
                 },
             )?,
-            lockstep: Lockstep::new(&id, config.neighbour_delay_ticks, config.lockstep_timeout),
+            lockstep: Lockstep::new(&id, config.neighbour_delay_ticks, config.lockstep_timeout)
+                .by_cells(
+                    config.pose_cell_m.is_some() && config.kind == crate::step::RobotKind::Uav,
+                ),
             drops: Drops::new(),
             estop_stamp: None,
             step_failure: None,
@@ -356,7 +359,7 @@ impl Node {
         match input {
             Input::Sample { source, .. } => matches!(source, Source::Pose | Source::Assignment),
             Input::AliveGone(id) | Input::Candidate(id, _) => id != self.config.id.as_str(),
-            Input::Unsealed { .. } => false,
+            Input::Unsealed { .. } | Input::Clock(_) => false,
         }
     }
 
@@ -390,6 +393,11 @@ impl Node {
                 }
             }
             Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes, now),
+            Input::Clock(clock) => {
+                if self.config.timing == Timing::Lockstep {
+                    self.begin_tick(clock, now);
+                }
+            }
             Input::Unsealed { key } => {
                 self.drop_sample(DropReason::Unsealed, &key, &"without the run's seal");
             }
@@ -474,7 +482,7 @@ impl Node {
                     return;
                 }
                 if let Some(clock) = self.decode::<SimClock>(key, bytes) {
-                    self.begin_tick(clock, now);
+                    self.begin_tick(std::sync::Arc::new(clock), now);
                 }
             }
         }
@@ -515,7 +523,7 @@ impl Node {
     }
 
     /// Lockstep a: a clock tick starts; publish the own pose stamped t.
-    fn begin_tick(&mut self, clock: SimClock, now: Now) {
+    fn begin_tick(&mut self, clock: std::sync::Arc<SimClock>, now: Now) {
         let t = clock.tick;
         match self.lockstep.begin(clock, now.mono) {
             Begin::Duplicate | Begin::OffRoster => return,

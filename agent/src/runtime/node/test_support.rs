@@ -92,6 +92,7 @@ pub(super) fn clock(tick: u64, roster: &[&str]) -> Input {
         dt_s: 0.02,
         t_s: tick as f64 * 0.02,
         roster: roster.iter().map(|r| id(r)).collect(),
+        cells: Vec::new(),
     };
     input(Source::Clock, keys().sim_clock(), &c)
 }
