@@ -68,6 +68,11 @@ enum Command {
         /// The agent binary (default: next to this one).
         #[arg(long)]
         agent_bin: Option<PathBuf>,
+        /// Only the scale rows: a spread fleet at N = 200 and 1,000 in
+        /// lockstep and at N = 200 in real time, one process per agent
+        /// beside hosts of many, flat beside sharded (a few minutes).
+        #[arg(long)]
+        scale_only: bool,
     },
     /// Sweep communication delay and loss over a scenario (pure runner) and
     /// print a Markdown table of the outcome (docs/network-effects.md).
@@ -259,7 +264,8 @@ fn main() -> ExitCode {
             json,
             work_dir,
             agent_bin,
-        } => bench(quick, json, work_dir, agent_bin),
+            scale_only,
+        } => bench(quick, json, work_dir, agent_bin, scale_only),
         Command::Study {
             scenario,
             delays_ms,
@@ -347,10 +353,12 @@ fn bench(
     json: Option<PathBuf>,
     work_dir: Option<PathBuf>,
     agent_bin: Option<PathBuf>,
+    scale_only: bool,
 ) -> anyhow::Result<ExitCode> {
     use flockmesh_simbridge::bench;
     let options = bench::BenchOptions {
         quick,
+        scale_only,
         agent_bin: match agent_bin {
             Some(p) => p,
             None => default_agent_binary()?,

@@ -46,6 +46,33 @@ fn the_quick_bench_runs_every_part_and_writes_its_json() {
         assert!(row["ticks"].as_u64().unwrap() > 0, "{row}");
         assert!(row["ticks_per_s"].as_f64().unwrap() > 0.0, "{row}");
     }
+    // The scale rows: the spread fleet in every layout, side by side.
+    let scale: Vec<&serde_json::Value> = r["lockstep"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|row| row["fleet"] == "groups")
+        .collect();
+    let layouts = |rows: &[&serde_json::Value]| -> Vec<(u64, bool)> {
+        rows.iter()
+            .map(|row| {
+                (
+                    row["layout"]["agents_per_process"].as_u64().unwrap(),
+                    row["layout"]["sharded"].as_bool().unwrap(),
+                )
+            })
+            .collect()
+    };
+    assert_eq!(layouts(&scale), [(1, false), (1, true), (10, false), (10, true)]);
+    for row in &scale {
+        assert_eq!(row["n"], 40, "{row}");
+    }
+    let realtime: Vec<&serde_json::Value> = r["realtime"].as_array().unwrap().iter().collect();
+    assert_eq!(layouts(&realtime), [(1, false), (1, true), (10, false), (10, true)]);
+    for row in &realtime {
+        // 40 agents at 50 Hz for 3 s: about 6,000 periods.
+        assert!(row["samples"].as_u64().unwrap() > 1000, "{row}");
+    }
     let rss = r["agent"]["rss_max_mb"].as_f64().unwrap();
     assert!(rss > 1.0 && rss < 1000.0, "agent RSS {rss} MB");
 }

@@ -46,9 +46,12 @@ pub struct BenchOptions {
     pub agent_bin: PathBuf,
     /// Where the mesh runs' folders go.
     pub work_dir: PathBuf,
+    /// Only the scale rows (lockstep and realtime in every layout).
+    pub scale_only: bool,
 }
 
 mod report;
+pub mod scale;
 
 use report::percentiles;
 pub use report::{
@@ -64,37 +67,74 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
         .enable_all()
         .build()
         .context("cannot start the tokio runtime")?;
-    let samples = if options.quick { 300 } else { 3000 };
-    eprintln!("bench: latency ({samples} samples each, interleaved)");
-    let latency = runtime.block_on(latency(samples))?;
-    let sizes: &[usize] = if options.quick {
-        &[10, 50, 200]
+    let (latency, fan_in, mut lockstep, agent) = if options.scale_only {
+        (None, None, Vec::new(), None)
     } else {
-        &[10, 50, 200, 500]
+        let samples = if options.quick { 300 } else { 3000 };
+        eprintln!("bench: latency ({samples} samples each, interleaved)");
+        let latency = runtime.block_on(latency(samples))?;
+        let sizes: &[usize] = if options.quick {
+            &[10, 50, 200]
+        } else {
+            &[10, 50, 200, 500]
+        };
+        eprintln!("bench: fan-in at N = {sizes:?}");
+        let fan_in = runtime.block_on(fan_in(sizes, 4.0, 4.0))?;
+        let lockstep_sizes: &[(usize, f64)] = if options.quick {
+            &[(10, 1.0), (50, 0.5)]
+        } else {
+            &[(10, 4.0), (50, 2.0), (200, 0.5)]
+        };
+        let mut lockstep = Vec::new();
+        for &(n, seconds) in lockstep_sizes {
+            eprintln!("bench: lockstep mesh, {n} agents, {seconds} s simulated");
+            lockstep.push(lockstep_run(options, n, seconds)?);
+        }
+        let seconds = if options.quick { 4.0 } else { 12.0 };
+        eprintln!("bench: one agent's cost, 11 agents at 50 Hz for {seconds} s");
+        let agent = agent_cost(options, seconds)?;
+        (Some(latency), Some(fan_in), lockstep, Some(agent))
     };
-    eprintln!("bench: fan-in at N = {sizes:?}");
-    let fan_in = runtime.block_on(fan_in(sizes, 4.0, 4.0))?;
     drop(runtime);
-    let lockstep_sizes: &[(usize, f64)] = if options.quick {
-        &[(10, 1.0), (50, 0.5)]
+    let cores = std::thread::available_parallelism().map_or(2, usize::from);
+    // (N, simulated seconds): the quick run is a smoke test of every layout.
+    let scale_sizes: &[(usize, f64)] = if options.quick {
+        &[(40, 0.4)]
     } else {
-        &[(10, 4.0), (50, 2.0), (200, 0.5)]
+        &[(200, 1.0), (1000, 0.4)]
     };
-    let mut lockstep = Vec::new();
-    for &(n, seconds) in lockstep_sizes {
-        eprintln!("bench: lockstep mesh, {n} agents, {seconds} s simulated");
-        lockstep.push(lockstep_run(options, n, seconds)?);
+    for &(n, seconds) in scale_sizes {
+        let k = crate::mesh::AgentsPerProcess::Auto.resolve(n, cores);
+        for layout in layouts(k) {
+            eprintln!("bench: lockstep, {n} spread UAVs, {}, {seconds} s simulated", layout.name());
+            lockstep.push(scale::lockstep(options, n, seconds, layout)?);
+        }
     }
-    let seconds = if options.quick { 4.0 } else { 12.0 };
-    eprintln!("bench: one agent's cost, 11 agents at 50 Hz for {seconds} s");
-    let agent = agent_cost(options, seconds)?;
+    let (n, seconds) = if options.quick { (40, 3.0) } else { (200, 10.0) };
+    let mut realtime = Vec::new();
+    let k = crate::mesh::AgentsPerProcess::Auto.resolve(n, cores);
+    for layout in layouts(k) {
+        eprintln!("bench: realtime, {n} spread UAVs at 50 Hz, {}, {seconds} s", layout.name());
+        realtime.push(scale::realtime(options, n, seconds, layout)?);
+    }
     Ok(BenchReport {
         quick: options.quick,
         latency,
         fan_in,
         lockstep,
+        realtime,
         agent,
     })
+}
+
+/// Every layout side by side: one process per agent and hosts of `k`,
+/// each flat and sharded.
+fn layouts(k: usize) -> [scale::Layout; 4] {
+    let l = |agents_per_process, sharded| scale::Layout {
+        agents_per_process,
+        sharded,
+    };
+    [l(1, false), l(1, true), l(k, false), l(k, true)]
 }
 
 use flockmesh_coordinator::net::zerr;
@@ -419,6 +459,30 @@ fn lattice_scenario(n: usize, seconds: f64, spacing: f64) -> Result<Scenario> {
     Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))
 }
 
+/// Groups of four UAVs (a 0.5 m square) on a grid `spacing` apart, as
+/// many as make `n`: a spread fleet, each group its own lattice (5 m apart
+/// with r = 3.5 m), whose neighbourhood does not grow with `n`. The fleet
+/// the host and sharded rows fly (`scenarios/scale-200uav-10ugv.toml`
+/// without its UGVs).
+pub fn groups_scenario(n: usize, seconds: f64, spacing: f64) -> Result<Scenario> {
+    let mut text = format!(
+        "[scenario]\nname = \"bench-groups-{n}\"\ndt_s = 0.02\nduration_s = {seconds:?}\n\
+         [limits.uav]\nmax_speed = 1.0\n\n"
+    );
+    let groups = n.div_ceil(4);
+    let side = (groups as f64).sqrt().ceil() as usize;
+    let square = [[0.0, 0.0], [0.5, 0.0], [0.0, 0.5], [0.5, 0.5]];
+    for i in 0..n {
+        let (g, m) = (i / 4, i % 4);
+        text.push_str(&format!(
+            "[[agents]]\nid = \"uav{i:04}\"\nkind = \"uav\"\nq = [{:?}, {:?}, 1.0]\n\n",
+            (g % side) as f64 * spacing + square[m][0],
+            (g / side) as f64 * spacing + square[m][1],
+        ));
+    }
+    Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))
+}
+
 fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<LockstepRow> {
     let scenario = lattice_scenario(n, seconds, 0.5)?;
     let dir = options.work_dir.join(format!("lockstep-{n}"));
@@ -438,6 +502,12 @@ fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<Lockst
     let timing = crate::mesh::timing::Timing::read(&dir)?;
     Ok(LockstepRow {
         n,
+        fleet: "lattice".into(),
+        layout: scale::Layout {
+            agents_per_process: 1,
+            sharded: false,
+        },
+        processes: n,
         ticks: timing.ticks,
         ticks_per_s: timing.ticks_per_s,
         real_time_factor: timing.ticks_per_s * 0.02,

@@ -83,6 +83,13 @@ pub struct FanIn {
 pub struct LockstepRow {
     /// Agents.
     pub n: usize,
+    /// `lattice`: one dense lattice, every UAV within r of every other;
+    /// `groups`: groups of four 5 m apart (the scale rows).
+    pub fleet: String,
+    /// Processes and keys.
+    pub layout: super::scale::Layout,
+    /// Processes the agents ran in.
+    pub processes: usize,
     /// Ticks run.
     pub ticks: u64,
     /// Ticks per wall second.
@@ -111,22 +118,24 @@ pub struct AgentCost {
 pub struct BenchReport {
     /// Quick mode.
     pub quick: bool,
-    /// Latency.
-    pub latency: Latency,
-    /// Fan-in.
-    pub fan_in: FanIn,
-    /// Lockstep throughput.
+    /// Latency (`None` with `--scale-only`).
+    pub latency: Option<Latency>,
+    /// Fan-in (`None` with `--scale-only`).
+    pub fan_in: Option<FanIn>,
+    /// Lockstep throughput: the dense lattice (one process per agent,
+    /// flat), then the spread fleet in every layout.
     pub lockstep: Vec<LockstepRow>,
-    /// Agent cost.
-    pub agent: AgentCost,
+    /// Realtime loop-period jitter of the spread fleet in every layout.
+    pub realtime: Vec<super::scale::RealtimeRow>,
+    /// Agent cost (`None` with `--scale-only`).
+    pub agent: Option<AgentCost>,
 }
 
 /// The report as a Markdown table (one row per figure, with its goal).
 pub fn table(r: &BenchReport) -> String {
-    let l = &r.latency;
-    let f = &r.fan_in;
     let mut s =
         String::from("| figure | measured | reference | ratio | goal |\n|---|---|---|---|---|\n");
+    if let Some(l) = &r.latency {
     s.push_str(&format!(
         "| latency p50, pose → neighbour loop (loopback, via router) | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | ≤ 1.3 |\n",
         l.mesh.p50_us, l.raw.p50_us, l.ratio_p50
@@ -135,6 +144,8 @@ pub fn table(r: &BenchReport) -> String {
         "| latency p99 | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | < 1000 µs |\n",
         l.mesh.p99_us, l.raw.p99_us, l.ratio_p99
     ));
+    }
+    if let Some(f) = &r.fan_in {
     for row in &f.rows {
         s.push_str(&format!(
             "| fan-in N = {}: poses per agent per tick, sharded mean / max | {:.1} / {:.1} | flat {:.1} | {:.3} | flat in N |\n",
@@ -153,20 +164,45 @@ pub fn table(r: &BenchReport) -> String {
         "| fan-in log-log slope from N = 50, sharded mean / max | {:.2} / {:.2} | – | – | ≤ 0.1 |\n",
         f.slope_sharded_mean_from_50, f.slope_sharded_max_from_50
     ));
+    }
     for row in &r.lockstep {
+        let what = match row.fleet.as_str() {
+            "lattice" => format!("lockstep mesh N = {} ({} ticks)", row.n, row.ticks),
+            _ => format!(
+                "lockstep mesh N = {}, groups, {} ({} processes, {} ticks)",
+                row.n,
+                row.layout.name(),
+                row.processes,
+                row.ticks
+            ),
+        };
         s.push_str(&format!(
-            "| lockstep mesh N = {} ({} ticks) | {:.1} ticks/s | 50 ticks/s (real time) | {:.2}× real time | ≥ 1× at N = 200 |\n",
-            row.n, row.ticks, row.ticks_per_s, row.real_time_factor
+            "| {what} | {:.1} ticks/s | 50 ticks/s (real time) | {:.2}× real time | ≥ 1× at N = 200, ≥ 0.25× at N = 1000 |\n",
+            row.ticks_per_s, row.real_time_factor
         ));
     }
-    let a = &r.agent;
-    s.push_str(&format!(
-        "| one agent, {} neighbours at {} Hz: RSS | {:.1} MB | – | – | ≤ 30 MB |\n",
-        a.neighbours, a.rate_hz, a.rss_max_mb
-    ));
-    s.push_str(&format!(
-        "| one agent: CPU ({:.0} s) | {:.1} % of a core | – | – | ≤ 5 % (a Pi) |\n",
-        a.measured_s, a.cpu_percent
-    ));
+    for row in &r.realtime {
+        s.push_str(&format!(
+            "| realtime N = {}, groups, {} ({} processes) at {} Hz: loop-period jitter p50 / p99 / max | {} / {} / {} µs | period 20000 µs | {:.3} (p99 / period) | p99 ≤ 5000 µs |\n",
+            row.n,
+            row.layout.name(),
+            row.processes,
+            row.rate_hz,
+            row.jitter_p50_us,
+            row.jitter_p99_us,
+            row.jitter_max_us,
+            f64::from(row.jitter_p99_us) / 20_000.0
+        ));
+    }
+    if let Some(a) = &r.agent {
+        s.push_str(&format!(
+            "| one agent, {} neighbours at {} Hz: RSS | {:.1} MB | – | – | ≤ 30 MB |\n",
+            a.neighbours, a.rate_hz, a.rss_max_mb
+        ));
+        s.push_str(&format!(
+            "| one agent: CPU ({:.0} s) | {:.1} % of a core | – | – | ≤ 5 % (a Pi) |\n",
+            a.measured_s, a.cpu_percent
+        ));
+    }
     s
 }
