@@ -8,7 +8,8 @@
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
 use flockmesh_agent::config::{AgentConfig, Overrides};
-use flockmesh_agent::mesh::{self, near};
+use flockmesh_agent::mesh;
+use flockmesh_agent::near;
 use flockmesh_coordinator::cli::{init_logging, shutdown_signal};
 use flockmesh_coordinator::exposure::Exposure;
 use flockmesh_coordinator::net::ZenohArgs;
@@ -33,6 +34,10 @@ enum Command {
     /// Run the agent: join the mesh and control the robot until SIGINT or
     /// SIGTERM (then a final Stop command is sent).
     Run(RunArgs),
+    /// Run several agents in one process (the simulation harness's layout;
+    /// one agent per process, `run`, is the field default).
+    #[command(long_about = HOST_ABOUT)]
+    Host(HostArgs),
     /// List the agents within a range of a point (a `get` on `pose/*` with
     /// `near=x,y,z,r`).
     Near(NearArgs),
@@ -126,6 +131,43 @@ struct RunArgs {
     parent_pid: Option<u32>,
 }
 
+const HOST_ABOUT: &str = "\
+Run several agents in one process: one Zenoh session, one tokio runtime,
+K agents. Each is still its own agent on the wire (its own keys,
+publishers, subscribers, queryables, liveliness tokens, election
+candidacy and failsafes); a put of one reaches the others of the host
+inside the session, without a round trip through the router. This is for
+the simulation harness (`flockmesh-simbridge run --agents-per-process K`);
+on robots run one agent per process (`flockmesh-agent run`), the field
+default. See docs/hosts.md.
+
+Each FILE goes through the same loader as `run` (no overrides); two files
+with the same agent id are refused.
+
+Control on stdin, one command a line: `kill ID` (abort the agent at once,
+no final Stop), `pause ID` (it does nothing; its liveliness tokens go after
+the lease, --lease-ms or Zenoh's 10 s), `resume ID`, `restart ID` (stop it
+gently, start it afresh from its file). Once carried out, one line on
+stdout: `ok <command> <ID>` or `error <command> <ID>: <why>`; an agent that
+ends on its own (a fatal error, which ends only that agent) prints
+`exited <ID>: <why>`. Logs go to stderr.
+
+SIGINT, SIGTERM or the end of stdin stop every agent gently (a final Stop
+each), then the session closes. The host exits when no agent is left
+(unless one was killed by a command: it may be restarted).";
+
+#[derive(Debug, Args)]
+struct HostArgs {
+    /// The agent config files (TOML), one per agent.
+    #[arg(required = true, value_name = "FILE")]
+    files: Vec<PathBuf>,
+    #[command(flatten)]
+    zenoh: ZenohArgs,
+    /// Exit (as on SIGTERM) when the process PID exits (see `run --help`).
+    #[arg(long, value_name = "PID")]
+    parent_pid: Option<u32>,
+}
+
 #[derive(Debug, Args)]
 struct NearArgs {
     /// The point, `x,y,z` (m).
@@ -204,6 +246,46 @@ fn run_agent(args: &RunArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `host`: every file's agent on one session. The runtime keeps one
+/// worker as for one agent: the agents' loops are short bursts, Zenoh's
+/// own threads do the receiving, and the launcher runs about two hosts per
+/// core (`--agents-per-process auto`), so more workers per host would only
+/// add threads competing for the same cores. Zenoh's one receive thread
+/// (`AGENT_ZENOH_RUNTIME`) stays right too: a host has the one link to the
+/// router, and a link is read by one thread however many agents share it.
+fn run_host(args: &HostArgs) -> anyhow::Result<()> {
+    if let Some(pid) = args.parent_pid {
+        exit_with_parent(pid)?;
+    }
+    let agents = flockmesh_agent::host::load(&args.files)?;
+    let zenoh = args.zenoh.clone();
+    runtime()?.block_on(async move {
+        // stdin is read by a thread of its own (a blocking read), line by
+        // line; its end (or an unreadable stdin) closes the channel.
+        let (tx, commands) = tokio::sync::mpsc::unbounded_channel();
+        std::thread::spawn(move || {
+            for line in std::io::stdin().lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        tokio::spawn(async move {
+            let reply = |line: &str| {
+                use std::io::Write as _;
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "{line}");
+                let _ = out.flush();
+            };
+            flockmesh_agent::host::run_host(agents, &zenoh, shutdown_signal(), commands, reply)
+                .await
+        })
+        .await
+        .context("the host task failed")?
+    })
+}
+
 fn run_near(args: &NearArgs) -> anyhow::Result<()> {
     let at = format!("{},{}", args.at, args.range);
     let query = near::parse_near(&at)?;
@@ -253,6 +335,7 @@ fn main() -> ExitCode {
     let result = match &cli.command {
         Command::Explain(args) => run_explain(args),
         Command::Run(args) => run_agent(args),
+        Command::Host(args) => run_host(args),
         Command::Near(args) => run_near(args),
         Command::CheckConfig(args) => run_check(args),
     };

@@ -8,7 +8,8 @@ use std::time::Duration;
 
 use flockmesh_agent::config::AgentConfig;
 use flockmesh_agent::law::{Neighbour, Vec3};
-use flockmesh_agent::mesh::{self, near, RunReport};
+use flockmesh_agent::mesh::{self, RunReport};
+use flockmesh_agent::near;
 use flockmesh_agent::step::StepInput;
 use flockmesh_coordinator::net::{SessionMode, ZenohArgs};
 use flockmesh_schemas::{

@@ -202,6 +202,14 @@ struct RunArgs {
     /// cells around it instead of every pose [default: the flat layout].
     #[arg(long, value_name = "M")]
     pose_cell_m: Option<f64>,
+    /// Mesh: agents per spawned process. 1, the default: one
+    /// `flockmesh-agent run` per robot, as in the field. K > 1: the
+    /// scenario's agents in order, in chunks of K, each chunk one
+    /// `flockmesh-agent host` process (one Zenoh session, agents still
+    /// separate on the wire; docs/hosts.md). `auto`: about two hosts per
+    /// available core, K = ceil(agents / (2 x cores)).
+    #[arg(long, value_name = "K|auto", default_value = "1")]
+    agents_per_process: flockmesh_simbridge::mesh::AgentsPerProcess,
     /// Mesh lockstep: seconds a tick may go without progress (no pose and
     /// no command of the tick arriving) before the run fails with an error
     /// naming whom it waited for. It never changes what a tick computes.
@@ -454,6 +462,7 @@ fn run(args: &RunArgs) -> Result<ExitCode> {
             mesh.tick_timeout = seconds("tick-timeout", args.tick_timeout)?;
             mesh.pose_cell_m = args.pose_cell_m;
             mesh.lease_ms = args.lease_ms;
+            mesh.agents_per_process = args.agents_per_process;
             run_mesh(&scenario, &mesh)
                 .with_context(|| format!("mesh run of {} failed", args.scenario.display()))?
         }

@@ -150,12 +150,24 @@ fn ugvs(n: usize) -> BTreeSet<String> {
 /// shortened).
 #[test]
 fn the_election_shows_in_the_events_and_the_lockstep_run_equals_pure() {
+    election_equals_pure(&[]);
+}
+
+/// The same with the 15 agents in hosts of 4 (the last host carries two
+/// UAVs and the three UGVs: the candidates see each other inside it).
+#[test]
+fn the_election_shows_in_the_events_and_the_lockstep_run_equals_pure_hosted() {
+    election_equals_pure(&["--agents-per-process", "4"]);
+}
+
+fn election_equals_pure(layout: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let scenario = workspace_root().join("scenarios/coord-3ugv-12uav.toml");
     let pure = dir.path().join("pure");
     let mesh = dir.path().join("mesh");
     run_to_end(&scenario, "pure", &pure, &["--duration", "3"]);
-    run_to_end(&scenario, "lockstep", &mesh, &["--duration", "3"]);
+    let args: Vec<&str> = ["--duration", "3"].iter().chain(layout).copied().collect();
+    run_to_end(&scenario, "lockstep", &mesh, &args);
     for file in ["trajectory.csv", "clusters.csv"] {
         let (a, b) = (read(pure.join(file)), read(mesh.join(file)));
         assert!(a.lines().count() > 100, "{file} too short");
@@ -319,10 +331,23 @@ fn the_fleet_survives_repeated_leader_kills_and_pauses() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(4);
+    fleet_survives_kills_and_pauses(cycles, &[]);
+}
+
+/// The same with hosts of two (uav3 + ugv1, ugv2 + ugv3): the leader is
+/// killed, restarted, paused past its lease and resumed inside a host
+/// whose other agent flies on; two cycles (a kill and a pause-past-lease
+/// failover each) keep the suite's time down.
+#[test]
+fn the_fleet_survives_repeated_leader_kills_and_pauses_hosted() {
+    fleet_survives_kills_and_pauses(2, &["--agents-per-process", "2"]);
+}
+
+fn fleet_survives_kills_and_pauses(cycles: usize, layout: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let scenario = write_file(dir.path(), "loop.toml", &fault_loop_scenario(cycles)).unwrap();
     let run = dir.path().join("run");
-    run_to_end(&scenario, "realtime", &run, &[]);
+    run_to_end(&scenario, "realtime", &run, layout);
     let events = events_of(&run);
 
     // 1. Per UGV, epochs only grow.

@@ -20,8 +20,13 @@ const RUN_TIMEOUT: Duration = Duration::from_secs(90);
 
 /// Runs `scenario` in `mode` into `<dir>/<name>` and returns the run folder.
 fn run_to_end(dir: &Path, scenario: &Path, mode: &str, name: &str) -> PathBuf {
+    run_with(dir, scenario, mode, name, &[])
+}
+
+/// [`run_to_end`] with `extra` launcher arguments (a layout).
+fn run_with(dir: &Path, scenario: &Path, mode: &str, name: &str, extra: &[&str]) -> PathBuf {
     let run = dir.join(name);
-    let mut sim = launch(scenario, mode, &run, &[]).expect("launching the simbridge");
+    let mut sim = launch(scenario, mode, &run, extra).expect("launching the simbridge");
     let status = sim
         .wait(RUN_TIMEOUT)
         .unwrap_or_else(|e| panic!("{mode} run {name}: {e:#}"));
@@ -86,7 +91,44 @@ mod lockstep {
             first_difference(&tp, &tm)
         );
     }
+
+    /// The same with hosts: five agents in two `flockmesh-agent host`
+    /// processes (3 + 2) write the pure run's bytes, and the pid log
+    /// names each agent with its host's pid.
+    #[test]
+    fn a_hosted_lockstep_run_equals_pure() {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario =
+            write_file(dir.path(), "heq.toml", &mesh_scenario("heq", 5, 2.0, "")).unwrap();
+        let pure = run_to_end(dir.path(), &scenario, "pure", "pure");
+        let mesh = run_with(dir.path(), &scenario, "lockstep", "mesh", HOSTS_OF_3);
+        let tp = std::fs::read_to_string(pure.join("trajectory.csv")).unwrap();
+        let tm = std::fs::read_to_string(mesh.join("trajectory.csv")).unwrap();
+        assert!(tp.lines().count() > 5 * 90, "too short a trajectory");
+        assert!(
+            tp == tm,
+            "the hosted mesh differs from pure: {}",
+            first_difference(&tp, &tm)
+        );
+        let pids = std::fs::read_to_string(mesh.join("logs/pids")).unwrap();
+        let pid_of = |id: &str| {
+            pids.lines()
+                .find_map(|l| l.strip_prefix(&format!("{id} ")).map(str::to_string))
+                .unwrap_or_else(|| panic!("{id} not in the pid log:\n{pids}"))
+        };
+        assert_eq!(pid_of("uav1"), pid_of("uav3"), "{pids}");
+        assert_eq!(pid_of("uav4"), pid_of("uav5"), "{pids}");
+        assert_ne!(pid_of("uav1"), pid_of("uav4"), "{pids}");
+        for k in [1, 2] {
+            let log = mesh.join(format!("logs/host-{k}.log"));
+            assert!(log.is_file(), "no {}", log.display());
+        }
+    }
 }
+
+/// The launcher's host layouts: K agents per `flockmesh-agent host`.
+const HOSTS_OF_2: &[&str] = &["--agents-per-process", "2"];
+const HOSTS_OF_3: &[&str] = &["--agents-per-process", "3"];
 
 mod faults {
     use super::*;
@@ -98,6 +140,17 @@ mod faults {
     /// back within 2 cm of d after about 20 s.)
     #[test]
     fn a_killed_agent_is_dropped_and_the_rest_reform() {
+        killed_agent_is_dropped(&[]);
+    }
+
+    /// The same with hosts of two: uav4 is killed in the host it shares
+    /// with uav3, which flies on to the end.
+    #[test]
+    fn a_killed_agent_is_dropped_and_the_rest_reform_hosted() {
+        killed_agent_is_dropped(HOSTS_OF_2);
+    }
+
+    fn killed_agent_is_dropped(layout: &[&str]) {
         let dir = tempfile::tempdir().unwrap();
         let faults = "[[faults]]\nt_s = 3.0\nkind = \"kill\"\nagent = \"uav4\"\n";
         let scenario = write_file(
@@ -106,7 +159,7 @@ mod faults {
             &mesh_scenario("kill", 4, 25.0, faults),
         )
         .unwrap();
-        let run = run_to_end(dir.path(), &scenario, "lockstep", "run");
+        let run = run_with(dir.path(), &scenario, "lockstep", "run", layout);
         let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
 
         // Before the kill uav4 was somebody's neighbour...
@@ -131,8 +184,16 @@ mod faults {
                 r.neighbours
             );
         }
-        // The rest still see each other and re-form.
+        // The rest still see each other and re-form (uav3, uav4's host
+        // mate when hosted, included: it flies to the last tick).
         let last = late.iter().map(|r| r.tick).max().unwrap();
+        let mut at_end: Vec<&str> = late
+            .iter()
+            .filter(|r| r.tick == last)
+            .map(|r| r.id.as_str())
+            .collect();
+        at_end.sort_unstable();
+        assert_eq!(at_end, ["uav1", "uav2", "uav3"], "at the last tick");
         for r in late.iter().filter(|r| r.tick == last) {
             assert_eq!(
                 r.neighbours.len(),
@@ -165,6 +226,16 @@ mod faults {
     /// the launcher's agent config), as the telemetry they publish shows.
     #[test]
     fn a_killed_agent_is_dropped_within_the_staleness_bound_in_realtime() {
+        killed_agent_is_dropped_in_realtime(&[]);
+    }
+
+    /// The same with the three agents in one host.
+    #[test]
+    fn a_killed_agent_is_dropped_within_the_staleness_bound_in_realtime_hosted() {
+        killed_agent_is_dropped_in_realtime(HOSTS_OF_3);
+    }
+
+    fn killed_agent_is_dropped_in_realtime(layout: &[&str]) {
         let dir = tempfile::tempdir().unwrap();
         let faults = "[[faults]]\nt_s = 2.0\nkind = \"kill\"\nagent = \"uav3\"\n";
         let scenario = write_file(
@@ -173,7 +244,7 @@ mod faults {
             &mesh_scenario("rtkill", 3, 4.0, faults),
         )
         .unwrap();
-        let run = run_to_end(dir.path(), &scenario, "realtime", "run");
+        let run = run_with(dir.path(), &scenario, "realtime", "run", layout);
         let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
         for id in ["uav1", "uav2"] {
             assert!(
@@ -200,6 +271,16 @@ mod faults {
     /// non-zero again without anything being re-sent.
     #[test]
     fn a_restarted_agent_rejoins_with_the_current_goal_and_obstacles() {
+        restarted_agent_rejoins(&[]);
+    }
+
+    /// The same with the three agents in one host.
+    #[test]
+    fn a_restarted_agent_rejoins_with_the_current_goal_and_obstacles_hosted() {
+        restarted_agent_rejoins(HOSTS_OF_3);
+    }
+
+    fn restarted_agent_rejoins(layout: &[&str]) {
         let dir = tempfile::tempdir().unwrap();
         // A sphere at the goal, in the middle of the triangle: from about
         // 1 s on every UAV is within d_obs = ratio * d = 0.3 m of its
@@ -216,7 +297,7 @@ mod faults {
             &mesh_scenario("restart", 3, 8.0, extra),
         )
         .unwrap();
-        let run = run_to_end(dir.path(), &scenario, "lockstep", "run");
+        let run = run_with(dir.path(), &scenario, "lockstep", "run", layout);
         let rows = read_trajectory(&run.join("trajectory.csv")).unwrap();
         let nonzero = |v: flockmesh_simbridge::scenario::Vec3| v.iter().any(|x| *x != 0.0);
 

@@ -12,10 +12,17 @@
 //! liveliness, queries), and in realtime the [`inbox`] for the high-rate
 //! poses and robot states, which the shell hands over at each wake-up
 //! without being woken by every sample.
+//!
+//! [`run`] opens its own session; [`run_on`] runs an agent on a session it
+//! is given, which is how a many-agent host (`crate::host`) runs K agents
+//! on one: each still declares its own entities, and Zenoh hands a put of
+//! one to the matching subscribers of the others in the same session
+//! directly, without a round trip through the router (docs/hosts.md).
 
+pub mod control;
 pub mod driver;
+mod fetch;
 pub mod inbox;
-pub mod near;
 pub mod shard;
 
 use std::future::Future;
@@ -35,7 +42,9 @@ use zenoh::sample::SampleKind;
 use crate::config::Timing;
 use crate::runtime::node::{CoordEvent, Event, Input, Node, Now, Output, Reply, Served, Source};
 use crate::step::RobotKind;
+use control::{Control, Controls, Paused, Tokens};
 use driver::{RobotDriver, ZenohDriver};
+use fetch::fetch_latest;
 use inbox::{Inbox, InboxSender};
 use shard::Shards;
 
@@ -234,25 +243,49 @@ impl<D: RobotDriver> Shell<D> {
 }
 
 /// Runs one agent until `shutdown` completes (or a fatal error): opens the
-/// session from `zenoh`, declares everything, runs the control loop, then
-/// publishes a final Stop command, undeclares and closes the session.
+/// session from `zenoh`, runs the agent on it ([`run_on`]), closes it.
 pub async fn run(
     config: AgentConfig,
     zenoh: &ZenohArgs,
     shutdown: impl Future<Output = ()>,
 ) -> anyhow::Result<RunReport> {
     let span = info_span!("agent", agent = %config.id);
-    run_inner(config, zenoh, shutdown).instrument(span).await
+    async move {
+        let session = zenoh.open().await.context("opening the Zenoh session")?;
+        let result = run_inner(&session, config, shutdown, Controls::none()).await;
+        let closed = session.close().await;
+        closed.map_err(zerr("closing the Zenoh session"))?;
+        result
+    }
+    .instrument(span)
+    .await
+}
+
+/// Runs one agent on `session` until `shutdown` completes (or a fatal
+/// error): declares everything, runs the control loop (paused and resumed
+/// through `control`), then publishes a final Stop command and undeclares
+/// everything; the session stays open. Dropping the future (aborting its
+/// task) drops every entity, as a killed process's would go.
+pub async fn run_on(
+    session: &zenoh::Session,
+    config: AgentConfig,
+    shutdown: impl Future<Output = ()>,
+    control: Controls,
+) -> anyhow::Result<RunReport> {
+    let span = info_span!("agent", agent = %config.id);
+    run_inner(session, config, shutdown, control)
+        .instrument(span)
+        .await
 }
 
 async fn run_inner(
+    session: &zenoh::Session,
     config: AgentConfig,
-    zenoh: &ZenohArgs,
     shutdown: impl Future<Output = ()>,
+    mut control: Controls,
 ) -> anyhow::Result<RunReport> {
     // A launched run's processes seal what they say to each other.
     let seal = Seal::from_env()?;
-    let session = zenoh.open().await.context("opening the Zenoh session")?;
     let keys = Keys::new(&config.fleet);
     let id = config.id.clone();
     let (tx, mut rx) = mpsc::unbounded_channel::<Arrival>();
@@ -266,7 +299,7 @@ async fn run_inner(
         _ => Sink::Wake(tx.clone()),
     };
 
-    let driver = ZenohDriver::new(&session, &keys, &id, config.driver).await?;
+    let driver = ZenohDriver::new(session, &keys, &id, config.driver).await?;
     if config.timing == Timing::Lockstep && !driver.lockstep_capable() {
         anyhow::bail!("driver {:?} cannot run lockstep", config.driver);
     }
@@ -398,7 +431,7 @@ async fn run_inner(
 
     // Late joiner: fetch the goal and the obstacles others hold. Our own
     // queryables come after this, so the gets do not wait for them.
-    fetch_latest(&session, &shell, &mut node).await;
+    fetch_latest(session, &shell, &mut node).await;
     let mut queryables = Vec::new();
     let mut served_keys = vec![
         (Served::Pose, keys.pose(&id)),
@@ -421,23 +454,11 @@ async fn run_inner(
         queryables.push(q);
     }
 
-    // The candidate token first: whoever sees us alive can already see
-    // whether we stand for election.
-    let candidate_token = match &node.config().coordinator {
-        Some(c) if c.candidate => Some(
-            session
-                .liveliness()
-                .declare_token(keys.candidate(&id))
-                .await
-                .map_err(zerr("declaring the candidate token"))?,
-        ),
+    let candidate = match &node.config().coordinator {
+        Some(c) if c.candidate => Some(keys.candidate(&id)),
         _ => None,
     };
-    let token = session
-        .liveliness()
-        .declare_token(keys.alive(&id))
-        .await
-        .map_err(zerr("declaring the liveliness token"))?;
+    let mut tokens = Tokens::declare(session, candidate, keys.alive(&id)).await?;
     info!(timing = ?node.config().timing, driver = ?node.config().driver, "agent running");
 
     tokio::pin!(shutdown);
@@ -456,6 +477,16 @@ async fn run_inner(
             },
             _ = sleep_until(wake), if wake.is_some() => {
                 wake_up(&mut shell, &mut node, &mut inbox).await
+            }
+            Control::Pause = control.recv() => {
+                match control::paused(&mut control, &mut tokens, &mut shutdown).await {
+                    Ok(Paused::Shutdown) => break Ok(()),
+                    Ok(Paused::Resumed { lapsed: true }) => {
+                        control::discard(&mut rx, &mut inbox, &tx);
+                        Ok(())
+                    }
+                    other => other.map(drop),
+                }
             }
         };
         if let Err(e) = step {
@@ -492,10 +523,7 @@ async fn run_inner(
         assignment_pub,
         ..
     } = shell;
-    let _ = token.undeclare().await;
-    if let Some(t) = candidate_token {
-        let _ = t.undeclare().await;
-    }
+    tokens.down().await;
     let _ = candidate_sub.undeclare().await;
     if let Some(p) = assignment_pub {
         let _ = p.undeclare().await;
@@ -513,10 +541,6 @@ async fn run_inner(
     }
     let _ = telemetry_pub.undeclare().await;
     let _ = driver.close().await;
-    session
-        .close()
-        .await
-        .map_err(zerr("closing the Zenoh session"))?;
     info!(?report, "agent stopped");
     result.map(|()| report)
 }
@@ -548,49 +572,5 @@ async fn sleep_until(deadline: Option<Instant>) {
     match deadline {
         Some(d) => tokio::time::sleep_until(d.into()).await,
         None => std::future::pending().await,
-    }
-}
-
-/// `get`s `goal` and `obstacles` (and, for a UGV, `coord/assignment`) and
-/// hands every reply to the node, which keeps the newest.
-async fn fetch_latest<D: RobotDriver>(session: &zenoh::Session, shell: &Shell<D>, node: &mut Node) {
-    // A get ends as soon as every queryable has answered; the timeout only
-    // bounds a missing answer. In lockstep what a (re)started agent knows
-    // must not depend on how busy the machine is, so it waits as long as
-    // a tick may.
-    let timeout = match node.config().timing {
-        Timing::Realtime => Duration::from_secs(1),
-        Timing::Lockstep => shell.lockstep_timeout.max(Duration::from_secs(1)),
-    };
-    let keys = &shell.keys;
-    let mut gets = vec![
-        (Source::Goal, keys.goal()),
-        (Source::Obstacles, keys.obstacles()),
-        (Source::Flight, keys.flight()),
-    ];
-    // A UGV (re)starting mid-mission learns the current term and clusters
-    // from the UGVs that follow them, before it could elect itself with a
-    // term the fleet has already passed.
-    if node.coordinates() {
-        gets.push((Source::Assignment, keys.assignment()));
-    }
-    for (source, key) in gets {
-        let replies = match session.get(key.clone()).timeout(timeout).await {
-            Ok(r) => r,
-            Err(e) => {
-                tracing::debug!(%e, key, "get failed");
-                continue;
-            }
-        };
-        while let Ok(reply) = replies.recv_async().await {
-            let Ok(sample) = reply.result() else { continue };
-            let bytes = sample.payload().to_bytes();
-            let outs = node.fetched(source, sample.key_expr().as_str(), &bytes, shell.now());
-            for out in outs {
-                if let Output::Event(e) = out {
-                    shell.log(&e);
-                }
-            }
-        }
     }
 }

@@ -1,7 +1,7 @@
 //! The `near=x,y,z,r` selector parameter: which agents are within r of a
 //! point. Agents answer it on their pose queryable
 //! ([`crate::runtime::node::Node::answer`]); `flockmesh-agent near` asks
-//! it (`crate::mesh::near`). Pure: parsing and formatting only.
+//! it (`crate::near`). Pure: parsing and formatting only.
 
 use crate::law::Vec3;
 

@@ -22,7 +22,9 @@
 //! everything below is written under its partial name and put in place only
 //! when the run is complete), opens a router session on a free loopback
 //! port, writes `<run>/agents/<id>.toml`, spawns one agent per robot
-//! (`<run>/logs/<id>.log`, pids in `<run>/logs/pids`), waits for every
+//! (`<run>/logs/<id>.log`, pids in `<run>/logs/pids`) or, with
+//! `--agents-per-process K`, one `flockmesh-agent host` per K agents
+//! (`<run>/logs/host-<k>.log`, [`spawn`]), waits for every
 //! `alive/<id>` token, runs, and stops every child (see [`children`]);
 //! SIGINT / SIGTERM to the launcher end the run through the same path.
 //! Scenario `[[faults]]` are injected at their tick and logged as events,
@@ -34,13 +36,16 @@ pub mod children;
 mod faults;
 mod options;
 pub mod roster;
+mod spawn;
 mod tick;
 pub mod timing;
 pub mod watch;
 
 use bridge::Bridge;
 use faults::Faults;
-pub use options::{default_agent_binary, free_port, Agents, MeshMode, MeshOptions};
+pub use options::{
+    default_agent_binary, free_port, group, Agents, AgentsPerProcess, MeshMode, MeshOptions,
+};
 use roster::Roster;
 use tick::{
     collect_tick, handle_between_ticks, max_speed_of, ordered_outputs, output_of, rejoin, yaw_of,
@@ -286,42 +291,8 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
     }
     let mut children = Children::new(options.grace, pid_log);
     if let Agents::Spawn { binary } = &options.agents {
-        for (agent, file) in &files {
-            let mut args = vec!["run".to_string(), file.display().to_string()];
-            if options.peer {
-                args.extend([
-                    "--mode".into(),
-                    "peer".into(),
-                    "--listen".into(),
-                    format!("tcp/127.0.0.1:{}", free_port()?),
-                ]);
-            } else {
-                args.extend(["--mode".into(), "client".into()]);
-            }
-            args.extend([
-                "--connect".into(),
-                listen.clone(),
-                "--no-multicast-scouting".into(),
-                "--lease-ms".into(),
-                options.lease().to_string(),
-            ]);
-            if options.lab {
-                args.push("--lab".into());
-            }
-            // The kernel stops the agent if this process dies without
-            // cleaning up (SIGKILL); see `flockmesh-agent run --help`.
-            #[cfg(target_os = "linux")]
-            args.extend(["--parent-pid".into(), std::process::id().to_string()]);
-            children.spawn(
-                agent,
-                AgentCommand {
-                    program: binary.clone(),
-                    args,
-                    log: logs.join(format!("{agent}.log")),
-                    seal: seal.clone(),
-                },
-            )?;
-        }
+        let seal = seal.as_ref();
+        spawn::spawn_agents(&mut children, binary, &files, options, &listen, &logs, seal)?;
     }
 
     let mut signals = Signals::new()?;
@@ -361,9 +332,11 @@ async fn run_async(scenario: &Scenario, options: &MeshOptions) -> Result<RunSumm
             _ = tokio::time::sleep(Duration::from_millis(200)) => {}
         }
         if let Some((agent, status)) = children.exited().into_iter().next() {
+            let log = children.log_of(&agent).map(Path::to_path_buf);
             bail!(
                 "agent {agent} exited before it was ready ({status}); see {}",
-                logs.join(format!("{agent}.log")).display()
+                log.unwrap_or_else(|| logs.join(format!("{agent}.log")))
+                    .display()
             );
         }
     }

@@ -57,6 +57,49 @@ pub struct MeshOptions {
     /// Sharded pose keys with this cell size (m) in every agent file
     /// (`pose_cell_m`, realtime only); `None`: the flat layout.
     pub pose_cell_m: Option<f64>,
+    /// How many agents each spawned process runs: 1, one `flockmesh-agent
+    /// run` per robot (the field layout); more, `flockmesh-agent host`
+    /// processes of K agents each (docs/hosts.md).
+    pub agents_per_process: AgentsPerProcess,
+}
+
+/// `--agents-per-process K` or `auto`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgentsPerProcess {
+    /// K agents per process (1: one `run` per robot).
+    Fixed(usize),
+    /// Chosen for the machine: [`AgentsPerProcess::resolve`].
+    Auto,
+}
+
+impl std::str::FromStr for AgentsPerProcess {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "auto" => Ok(AgentsPerProcess::Auto),
+            _ => match s.parse::<usize>() {
+                Ok(k) if k >= 1 => Ok(AgentsPerProcess::Fixed(k)),
+                _ => Err(format!("{s:?}: a count of at least 1, or `auto`")),
+            },
+        }
+    }
+}
+
+impl AgentsPerProcess {
+    /// K for `agents` agents on a machine of `cores` cores. `auto`: about
+    /// two host processes per core (so each core has a second process to
+    /// run while one waits), K = ceil(agents / (2 × cores)), at least 1.
+    pub fn resolve(self, agents: usize, cores: usize) -> usize {
+        match self {
+            AgentsPerProcess::Fixed(k) => k.max(1),
+            AgentsPerProcess::Auto => agents.div_ceil(2 * cores.max(1)).max(1),
+        }
+    }
+}
+
+/// The scenario's agents in order, in chunks of `k`: one process each.
+pub fn group(ids: &[String], k: usize) -> Vec<Vec<String>> {
+    ids.chunks(k.max(1)).map(<[String]>::to_vec).collect()
 }
 
 /// The field configuration's lease: a paused or cut-off agent loses its
@@ -86,6 +129,7 @@ impl MeshOptions {
             grace: Duration::from_secs(2),
             lease_ms: None,
             pose_cell_m: None,
+            agents_per_process: AgentsPerProcess::Fixed(1),
         }
     }
 
@@ -122,4 +166,34 @@ pub fn default_agent_binary() -> Result<PathBuf> {
          or pass --agent-bin PATH)",
         exe.display()
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agents_per_process_parses_and_resolves() {
+        assert_eq!("3".parse(), Ok(AgentsPerProcess::Fixed(3)));
+        assert_eq!("auto".parse(), Ok(AgentsPerProcess::Auto));
+        assert!("0".parse::<AgentsPerProcess>().is_err());
+        assert!("many".parse::<AgentsPerProcess>().is_err());
+        assert_eq!(AgentsPerProcess::Fixed(3).resolve(10, 2), 3);
+        // About 2 x cores hosts, at least one agent each.
+        assert_eq!(AgentsPerProcess::Auto.resolve(200, 2), 50);
+        assert_eq!(AgentsPerProcess::Auto.resolve(6, 2), 2);
+        assert_eq!(AgentsPerProcess::Auto.resolve(3, 2), 1);
+        assert_eq!(AgentsPerProcess::Auto.resolve(0, 0), 1);
+    }
+
+    #[test]
+    fn hosts_take_the_agents_in_order_in_chunks() {
+        let ids: Vec<String> = (1..=7).map(|i| format!("uav{i}")).collect();
+        let groups = group(&ids, 3);
+        assert_eq!(groups.len(), 3);
+        assert_eq!(groups[0], ["uav1", "uav2", "uav3"]);
+        assert_eq!(groups[2], ["uav7"]);
+        assert_eq!(group(&ids, 1).len(), 7);
+        assert_eq!(group(&ids, 10), vec![ids.clone()]);
+    }
 }
