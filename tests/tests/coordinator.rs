@@ -153,8 +153,8 @@ fn the_election_shows_in_the_events_and_the_lockstep_run_equals_pure() {
     election_equals_pure(&[]);
 }
 
-/// The same with the 15 agents in hosts of 4 (the last host carries two
-/// UAVs and the three UGVs: the candidates see each other inside it).
+/// The same with the 15 agents in hosts of 4 (the last host carries the
+/// three UGVs: the candidates see each other inside it).
 #[test]
 fn the_election_shows_in_the_events_and_the_lockstep_run_equals_pure_hosted() {
     election_equals_pure(&["--agents-per-process", "4"]);

@@ -1,12 +1,7 @@
-//! What a many-agent host (`crate::host`) tells one of its agents: pause
-//! (as SIGSTOP would) and resume. A lone agent has no control channel.
-//!
-//! A paused agent handles nothing: no step, no publish, no input. Its
-//! liveliness tokens (`alive`, `coord/candidate`) go once its lease has
-//! run out, as the router would drop a stopped process; on a resume they
-//! are declared again (a reconnecting session redeclares) and what queued
-//! past the lease is discarded (the old session's links would have closed
-//! with it), but the liveliness changes, which the node must not miss.
+//! A hosted agent's pause and resume (`crate::host`, docs/hosts.md): paused,
+//! it handles nothing; its liveliness tokens go after its lease, as the
+//! router drops a stopped process, and come back on the resume, when what
+//! queued past the lease is discarded but for the liveliness changes.
 
 use std::future::Future;
 use std::time::Duration;
@@ -54,16 +49,13 @@ impl Controls {
 
     /// The next message; never completes without a channel.
     pub(super) async fn recv(&mut self) -> Control {
-        match self.rx.as_mut() {
-            Some(rx) => match rx.recv().await {
-                Some(c) => c,
-                None => {
-                    self.rx = None;
-                    std::future::pending().await
-                }
-            },
-            None => std::future::pending().await,
+        if let Some(rx) = self.rx.as_mut() {
+            if let Some(c) = rx.recv().await {
+                return c;
+            }
+            self.rx = None;
         }
+        std::future::pending().await
     }
 }
 
@@ -107,11 +99,9 @@ impl Tokens {
     }
 }
 
-/// How a pause ended.
+/// How a pause ended: resumed (`lapsed`: past the lease), or shut down.
 pub(super) enum Paused {
-    /// Resumed; `lapsed`: the lease ran out meanwhile.
     Resumed { lapsed: bool },
-    /// The shutdown came while paused.
     Shutdown,
 }
 

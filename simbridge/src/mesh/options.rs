@@ -98,8 +98,8 @@ impl AgentsPerProcess {
 }
 
 /// The scenario's agents in order, in chunks of `k`: one process each.
-pub fn group(ids: &[String], k: usize) -> Vec<Vec<String>> {
-    ids.chunks(k.max(1)).map(<[String]>::to_vec).collect()
+pub fn group<T: Clone>(agents: &[T], k: usize) -> Vec<Vec<T>> {
+    agents.chunks(k.max(1)).map(<[T]>::to_vec).collect()
 }
 
 /// The field configuration's lease: a paused or cut-off agent loses its
@@ -189,6 +189,7 @@ mod tests {
     #[test]
     fn hosts_take_the_agents_in_order_in_chunks() {
         let ids: Vec<String> = (1..=7).map(|i| format!("uav{i}")).collect();
+        // As the launcher groups them: (id, file) pairs in scenario order.
         let groups = group(&ids, 3);
         assert_eq!(groups.len(), 3);
         assert_eq!(groups[0], ["uav1", "uav2", "uav3"]);

@@ -18,28 +18,22 @@ pub(super) fn spawn_agents(
 ) -> Result<()> {
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
     let k = options.agents_per_process.resolve(files.len(), cores);
-    let ids: Vec<String> = files.iter().map(|(id, _)| id.clone()).collect();
-    for (n, group) in options::group(&ids, k).into_iter().enumerate() {
+    for (n, group) in options::group(files, k).into_iter().enumerate() {
         let mut args = if k == 1 {
             vec!["run".to_string()]
         } else {
             vec!["host".to_string()]
         };
-        for id in &group {
-            let (_, file) = files
-                .iter()
-                .find(|(a, _)| a == id)
-                .expect("a file per agent");
-            args.push(file.display().to_string());
-        }
+        args.extend(group.iter().map(|(_, file)| file.display().to_string()));
         args.extend(zenoh_args(options, listen)?);
+        let ids: Vec<String> = group.into_iter().map(|(id, _)| id).collect();
         if k == 1 {
             children.spawn(
-                &group[0],
+                &ids[0],
                 AgentCommand {
                     program: binary.to_path_buf(),
                     args,
-                    log: logs.join(format!("{}.log", group[0])),
+                    log: logs.join(format!("{}.log", ids[0])),
                     seal: seal.cloned(),
                 },
             )?;
@@ -47,7 +41,7 @@ pub(super) fn spawn_agents(
             children.spawn_host(HostCommand {
                 program: binary.to_path_buf(),
                 args,
-                ids: group,
+                ids,
                 log: logs.join(format!("host-{}.log", n + 1)),
                 seal: seal.cloned(),
             })?;
