@@ -87,7 +87,8 @@ type Done = (String, u64, anyhow::Result<RunReport>);
 
 /// The host: its session, its agents' files, who runs.
 struct Host {
-    session: zenoh::Session,
+    /// The agents' session and their shared subscriptions (`mesh::bus`).
+    bus: std::sync::Arc<mesh::Bus>,
     lease: Duration,
     files: BTreeMap<String, PathBuf>,
     running: BTreeMap<String, Slot>,
@@ -105,7 +106,7 @@ impl Host {
         let (control, controls) = mpsc::unbounded_channel();
         self.generation += 1;
         let generation = self.generation;
-        let session = self.session.clone();
+        let bus = self.bus.clone();
         let done = self.done.clone();
         let lease = self.lease;
         let name = id.clone();
@@ -114,7 +115,7 @@ impl Host {
                 let _ = stopped.await;
             };
             let controls = Controls::new(controls, lease);
-            let result = mesh::run_on(&session, config, shutdown, controls).await;
+            let result = mesh::run_on(&bus, config, shutdown, controls).await;
             let _ = done.send((name, generation, result));
         });
         self.killed.remove(&id);
@@ -194,7 +195,7 @@ pub async fn run_host(
     let session = zenoh.open().await.context("opening the Zenoh session")?;
     let (done, mut finished) = mpsc::unbounded_channel::<Done>();
     let mut host = Host {
-        session: session.clone(),
+        bus: mesh::Bus::new(session.clone()),
         lease: zenoh
             .lease_ms
             .map_or(ZENOH_DEFAULT_LEASE, Duration::from_millis),

@@ -19,6 +19,7 @@
 //! one to the matching subscribers of the others in the same session
 //! directly, without a round trip through the router (docs/hosts.md).
 
+pub mod bus;
 mod clock;
 pub mod control;
 pub mod driver;
@@ -27,6 +28,7 @@ pub mod inbox;
 pub mod shard;
 
 use std::future::Future;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
@@ -43,6 +45,8 @@ use zenoh::sample::SampleKind;
 use crate::config::Timing;
 use crate::runtime::node::{CoordEvent, Event, Input, Node, Now, Output, Reply, Served, Source};
 use crate::step::RobotKind;
+pub use bus::Bus;
+use bus::Callback;
 use control::{Control, Controls, Paused, Tokens};
 use driver::{RobotDriver, ZenohDriver};
 use fetch::fetch_latest;
@@ -253,7 +257,8 @@ pub async fn run(
     let span = info_span!("agent", agent = %config.id);
     async move {
         let session = zenoh.open().await.context("opening the Zenoh session")?;
-        let result = run_inner(&session, config, shutdown, Controls::none()).await;
+        let bus = Bus::new(session.clone());
+        let result = run_inner(&bus, config, shutdown, Controls::none()).await;
         let closed = session.close().await;
         closed.map_err(zerr("closing the Zenoh session"))?;
         result
@@ -268,23 +273,24 @@ pub async fn run(
 /// everything; the session stays open. Dropping the future (aborting its
 /// task) drops every entity, as a killed process's would go.
 pub async fn run_on(
-    session: &zenoh::Session,
+    bus: &Arc<Bus>,
     config: AgentConfig,
     shutdown: impl Future<Output = ()>,
     control: Controls,
 ) -> anyhow::Result<RunReport> {
     let span = info_span!("agent", agent = %config.id);
-    run_inner(session, config, shutdown, control)
+    run_inner(bus, config, shutdown, control)
         .instrument(span)
         .await
 }
 
 async fn run_inner(
-    session: &zenoh::Session,
+    bus: &Arc<Bus>,
     config: AgentConfig,
     shutdown: impl Future<Output = ()>,
     mut control: Controls,
 ) -> anyhow::Result<RunReport> {
+    let session = bus.session();
     // A launched run's processes seal what they say to each other.
     let seal = Seal::from_env()?;
     let keys = Keys::new(&config.fleet);
@@ -334,7 +340,7 @@ async fn run_inner(
     let sharded_uav = config.pose_cell_m.is_some() && config.kind == RobotKind::Uav;
     let shards = config.pose_cell_m.filter(|_| sharded_uav).map(|size| {
         Shards::new(
-            session.clone(),
+            bus.clone(),
             keys.clone(),
             id.clone(),
             size,
@@ -376,24 +382,21 @@ async fn run_inner(
             Source::Pose if !realtime => seal.clone(),
             _ => None,
         };
-        let sub = session
-            .declare_subscriber(key.clone())
-            .callback(move |sample: zenoh::sample::Sample| {
-                let key = sample.key_expr().as_str().to_owned();
-                let attachment = sample.attachment().map(|a| a.to_bytes());
-                let input = match &sealed {
-                    Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
-                    _ if source == Source::Clock => clock::input(key, &sample.payload().to_bytes()),
-                    _ => Input::Sample {
-                        source,
-                        key,
-                        bytes: sample.payload().to_bytes().into_owned(),
-                    },
-                };
-                tx.send(Arrival::Input(input));
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))?;
+        let callback: Callback = Arc::new(move |sample: &zenoh::sample::Sample| {
+            let key = sample.key_expr().as_str().to_owned();
+            let attachment = sample.attachment().map(|a| a.to_bytes());
+            let input = match &sealed {
+                Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
+                _ if source == Source::Clock => clock::input(key, &sample.payload().to_bytes()),
+                _ => Input::Sample {
+                    source,
+                    key,
+                    bytes: sample.payload().to_bytes().into_owned(),
+                },
+            };
+            tx.send(Arrival::Input(input));
+        });
+        let sub = bus.subscribe(key, callback).await?;
         subscribers.push(sub);
     }
     let alive_tx = tx.clone();
@@ -542,9 +545,7 @@ async fn run_inner(
         let _ = p.undeclare().await;
     }
     let _ = alive_sub.undeclare().await;
-    for s in subscribers {
-        let _ = s.undeclare().await;
-    }
+    drop(subscribers);
     for q in queryables {
         let _ = q.undeclare().await;
     }

@@ -33,12 +33,15 @@ use std::collections::{BTreeMap, BTreeSet};
 
 use flockmesh_schemas::{AgentId, Cell, Keys};
 use tracing::debug;
-use zenoh::pubsub::{Publisher, Subscriber};
+use std::sync::Arc;
+
+use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 
 use flockmesh_coordinator::net::zerr;
 use flockmesh_coordinator::seal::Seal;
 
+use super::bus::{Bus, Callback, Subscription};
 use super::{Arrival, Sink};
 use crate::runtime::node::{Input, Source};
 
@@ -72,7 +75,7 @@ pub fn lockstep_margin(config: &crate::config::AgentConfig, size: f64) -> f64 {
 
 /// The own cell's publisher and, for a UAV, the neighbourhood's subscribers.
 pub(super) struct Shards {
-    session: zenoh::Session,
+    bus: Arc<Bus>,
     keys: Keys,
     id: AgentId,
     size: f64,
@@ -90,9 +93,9 @@ pub(super) struct Shards {
     seal: Option<Seal>,
     check_seal: bool,
     own: Option<(Cell, Publisher<'static>)>,
-    subs: BTreeMap<Cell, Subscriber<()>>,
+    subs: BTreeMap<Cell, Subscription>,
     /// Lockstep, until the cells are in force: every pose.
-    wide: Option<Subscriber<()>>,
+    wide: Option<Subscription>,
     /// Poses published so far.
     published: u64,
     /// Cell changes so far.
@@ -103,7 +106,7 @@ impl Shards {
     /// Shards of cell size `size` for agent `id`; `follow`: subscribe to
     /// the cells around the own one.
     pub(super) fn new(
-        session: zenoh::Session,
+        bus: Arc<Bus>,
         keys: Keys,
         id: AgentId,
         size: f64,
@@ -112,7 +115,7 @@ impl Shards {
         tx: Sink,
     ) -> Self {
         Self {
-            session,
+            bus,
             keys,
             id,
             size,
@@ -155,9 +158,7 @@ impl Shards {
         }
         self.published += 1;
         if self.published >= 2 {
-            if let Some(w) = self.wide.take() {
-                let _ = w.undeclare().await;
-            }
+            self.wide = None;
         }
         if old != Some(cell) {
             self.enter(old, cell).await?;
@@ -177,7 +178,8 @@ impl Shards {
         }
         debug!(?old, ?cell, "pose cell changed");
         let publisher = self
-            .session
+            .bus
+            .session()
             .declare_publisher(self.keys.cell_pose(cell, &self.id))
             .congestion_control(self.congestion)
             .await
@@ -196,27 +198,24 @@ impl Shards {
         Ok(())
     }
 
-    /// A subscriber handing `key`'s poses to the node (sealed as set).
-    async fn subscribe(&self, key: String) -> anyhow::Result<Subscriber<()>> {
+    /// A registration handing `key`'s poses to the node (sealed as set).
+    async fn subscribe(&self, key: String) -> anyhow::Result<Subscription> {
         let tx = self.tx.clone();
         let seal = self.seal.clone().filter(|_| self.check_seal);
-        self.session
-            .declare_subscriber(key.clone())
-            .callback(move |sample: zenoh::sample::Sample| {
-                let key = sample.key_expr().as_str().to_owned();
-                let attachment = sample.attachment().map(|a| a.to_bytes());
-                let input = match &seal {
-                    Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
-                    _ => Input::Sample {
-                        source: Source::Pose,
-                        key,
-                        bytes: sample.payload().to_bytes().into_owned(),
-                    },
-                };
-                tx.send(Arrival::Input(input));
-            })
-            .await
-            .map_err(|e| anyhow::anyhow!("subscribing to {key}: {e}"))
+        let callback: Callback = Arc::new(move |sample: &zenoh::sample::Sample| {
+            let key = sample.key_expr().as_str().to_owned();
+            let attachment = sample.attachment().map(|a| a.to_bytes());
+            let input = match &seal {
+                Some(s) if !s.opens(attachment.as_deref()) => Input::Unsealed { key },
+                _ => Input::Sample {
+                    source: Source::Pose,
+                    key,
+                    bytes: sample.payload().to_bytes().into_owned(),
+                },
+            };
+            tx.send(Arrival::Input(input));
+        });
+        self.bus.subscribe(key, callback).await
     }
 
     /// Moves the subscriptions to [`wanted`] at `q`: the new ones are
@@ -248,9 +247,7 @@ impl Shards {
             self.subs.insert(c, sub);
         }
         for c in drop {
-            if let Some(s) = self.subs.remove(&c) {
-                let _ = s.undeclare().await;
-            }
+            self.subs.remove(&c);
         }
         Ok(())
     }
@@ -260,12 +257,8 @@ impl Shards {
         if let Some((_, p)) = self.own {
             let _ = p.undeclare().await;
         }
-        for (_, s) in self.subs {
-            let _ = s.undeclare().await;
-        }
-        if let Some(w) = self.wide {
-            let _ = w.undeclare().await;
-        }
+        drop(self.subs);
+        drop(self.wide);
     }
 }
 

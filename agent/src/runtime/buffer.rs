@@ -54,7 +54,12 @@ impl PoseBuffer {
     /// Records `id`'s pose stamped `tick` (a later sample of the same tick
     /// replaces the earlier one); only the newest `depth` ticks are kept.
     pub fn insert(&mut self, id: &str, tick: u64, sample: PoseSample) {
-        let ticks = self.by_id.entry(id.to_owned()).or_default();
+        // No key allocation for an id already known (every pose but the
+        // first of each agent).
+        let ticks = match self.by_id.get_mut(id) {
+            Some(t) => t,
+            None => self.by_id.entry(id.to_owned()).or_default(),
+        };
         ticks.insert(tick, sample);
         while ticks.len() > self.depth {
             ticks.pop_first();
@@ -99,19 +104,21 @@ impl PoseBuffer {
         };
         let cells = (!then.cells.is_empty() && then.cells.len() == then.roster.len())
             .then_some(&then.cells);
-        roster
+        // Over the roster of `needed`, the cell first (an integer test, so
+        // a sharded tick of N agents costs N of those and a string search
+        // per neighbour only), then whether it is in the roster now (both
+        // are sorted, so the result is in roster order).
+        let same = std::ptr::eq(then.roster.as_slice(), roster) || then.roster == roster;
+        then.roster
             .iter()
-            .filter(|id| id.as_str() != own)
-            .filter(|id| {
-                // Rosters are sorted (the wire checks it).
-                let Ok(j) = then.roster.binary_search(id) else {
-                    return false;
-                };
-                match (near, cells) {
-                    (Some(near), Some(cells)) => cells[j].is_none_or(|c| near.contains(&c)),
-                    _ => true,
-                }
+            .enumerate()
+            .filter(|(j, _)| match (near, cells) {
+                (Some(near), Some(cells)) => cells[*j].is_none_or(|c| near.contains(&c)),
+                _ => true,
             })
+            .map(|(_, id)| id)
+            .filter(|id| id.as_str() != own)
+            .filter(|id| same || roster.binary_search(id).is_ok())
             .map(|id| id.as_str().to_owned())
             .collect()
     }
