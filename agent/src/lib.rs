@@ -24,5 +24,6 @@ pub mod robot;
 pub mod runtime;
 pub mod safety;
 pub mod step;
+pub mod transport;
 
 pub use law::Vec3;

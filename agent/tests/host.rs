@@ -87,15 +87,17 @@ async fn hosted_agents_hear_each_other_inside_the_session() {
 
     let mut stops = Vec::new();
     let mut tasks = Vec::new();
+    // The host's agents share one bus, as in `flockmesh-agent host`.
+    let bus = mesh::Bus::new(host.clone());
     for agent in ["uav1", "uav2"] {
         let config = AgentConfig::from_toml(&toml(agent)).expect("valid config");
         let (tx, rx) = oneshot::channel::<()>();
-        let session = host.clone();
+        let bus = bus.clone();
         tasks.push(tokio::spawn(async move {
             let shutdown = async {
                 let _ = rx.await;
             };
-            mesh::run_on(&session, config, shutdown, Controls::none()).await
+            mesh::run_on(&bus, config, shutdown, Controls::none()).await
         }));
         stops.push(tx);
     }

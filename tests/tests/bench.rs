@@ -63,12 +63,18 @@ fn the_quick_bench_runs_every_part_and_writes_its_json() {
             })
             .collect()
     };
-    assert_eq!(layouts(&scale), [(1, false), (1, true), (10, false), (10, true)]);
+    assert_eq!(
+        layouts(&scale),
+        [(1, false), (1, true), (10, false), (10, true)]
+    );
     for row in &scale {
         assert_eq!(row["n"], 40, "{row}");
     }
     let realtime: Vec<&serde_json::Value> = r["realtime"].as_array().unwrap().iter().collect();
-    assert_eq!(layouts(&realtime), [(1, false), (1, true), (10, false), (10, true)]);
+    assert_eq!(
+        layouts(&realtime),
+        [(1, false), (1, true), (10, false), (10, true)]
+    );
     for row in &realtime {
         // 40 agents at 50 Hz for 3 s: about 6,000 periods.
         assert!(row["samples"].as_u64().unwrap() > 1000, "{row}");

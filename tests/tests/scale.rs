@@ -51,7 +51,14 @@ fn lockstep_equals_pure(duration: &str, ticks: usize, layout: &[&str]) {
     let mut cmd = command("flockmesh-simbridge").unwrap();
     cmd.arg("run")
         .arg(&scenario)
-        .args(["--mode", "pure", "--no-plots", "--duration", duration, "--out"])
+        .args([
+            "--mode",
+            "pure",
+            "--no-plots",
+            "--duration",
+            duration,
+            "--out",
+        ])
         .arg(&pure);
     let out = run(cmd, Duration::from_secs(120)).unwrap();
     assert!(

@@ -10,9 +10,9 @@ use flockmesh_coordinator::net::zerr;
 use tokio::sync::mpsc;
 use zenoh::liveliness::LivelinessToken;
 
-use super::inbox::Inbox;
 use super::Arrival;
 use crate::runtime::node::Input;
+use crate::transport::inbox::Inbox;
 
 /// One control message.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -19,12 +19,9 @@
 //! one to the matching subscribers of the others in the same session
 //! directly, without a round trip through the router (docs/hosts.md).
 
-pub mod bus;
-mod clock;
 pub mod control;
 pub mod driver;
 mod fetch;
-pub mod inbox;
 pub mod shard;
 
 use std::future::Future;
@@ -45,12 +42,14 @@ use zenoh::sample::SampleKind;
 use crate::config::Timing;
 use crate::runtime::node::{CoordEvent, Event, Input, Node, Now, Output, Reply, Served, Source};
 use crate::step::RobotKind;
-pub use bus::Bus;
-use bus::Callback;
+pub use crate::transport::bus::Bus;
+use crate::transport::bus::Callback;
+use crate::transport::clock;
+use crate::transport::inbox;
+use crate::transport::inbox::{Inbox, InboxSender};
 use control::{Control, Controls, Paused, Tokens};
 use driver::{RobotDriver, ZenohDriver};
 use fetch::fetch_latest;
-use inbox::{Inbox, InboxSender};
 use shard::Shards;
 
 pub use crate::config::AgentConfig;

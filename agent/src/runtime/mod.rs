@@ -34,6 +34,7 @@
 use std::time::Duration;
 
 pub mod buffer;
+pub mod cells;
 pub mod command;
 pub mod drops;
 pub mod failsafe;

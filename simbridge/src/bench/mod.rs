@@ -52,6 +52,7 @@ pub struct BenchOptions {
 
 mod report;
 pub mod scale;
+pub use scale::groups_scenario;
 
 use report::percentiles;
 pub use report::{
@@ -106,15 +107,25 @@ pub fn run(options: &BenchOptions) -> Result<BenchReport> {
     for &(n, seconds) in scale_sizes {
         let k = crate::mesh::AgentsPerProcess::Auto.resolve(n, cores);
         for layout in layouts(k) {
-            eprintln!("bench: lockstep, {n} spread UAVs, {}, {seconds} s simulated", layout.name());
+            eprintln!(
+                "bench: lockstep, {n} spread UAVs, {}, {seconds} s simulated",
+                layout.name()
+            );
             lockstep.push(scale::lockstep(options, n, seconds, layout)?);
         }
     }
-    let (n, seconds) = if options.quick { (40, 3.0) } else { (200, 10.0) };
+    let (n, seconds) = if options.quick {
+        (40, 3.0)
+    } else {
+        (200, 10.0)
+    };
     let mut realtime = Vec::new();
     let k = crate::mesh::AgentsPerProcess::Auto.resolve(n, cores);
     for layout in layouts(k) {
-        eprintln!("bench: realtime, {n} spread UAVs at 50 Hz, {}, {seconds} s", layout.name());
+        eprintln!(
+            "bench: realtime, {n} spread UAVs at 50 Hz, {}, {seconds} s",
+            layout.name()
+        );
         realtime.push(scale::realtime(options, n, seconds, layout)?);
     }
     Ok(BenchReport {
@@ -202,7 +213,7 @@ async fn latency(samples: usize) -> Result<Latency> {
     // step (up to one period) is the loop's sampling, the same for any
     // transport, and is not counted.
     let sent_at: Arc<Vec<AtomicU64>> = Arc::new((0..total).map(|_| AtomicU64::new(0)).collect());
-    let (tx, mut inbox) = flockmesh_agent::mesh::inbox::inbox::<(String, Vec<u8>)>();
+    let (tx, mut inbox) = flockmesh_agent::transport::inbox::inbox::<(String, Vec<u8>)>();
     let _pose_sub = b
         .declare_subscriber(keys.all_poses())
         .callback(move |s| {
@@ -459,30 +470,6 @@ fn lattice_scenario(n: usize, seconds: f64, spacing: f64) -> Result<Scenario> {
     Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))
 }
 
-/// Groups of four UAVs (a 0.5 m square) on a grid `spacing` apart, as
-/// many as make `n`: a spread fleet, each group its own lattice (5 m apart
-/// with r = 3.5 m), whose neighbourhood does not grow with `n`. The fleet
-/// the host and sharded rows fly (`scenarios/scale-200uav-10ugv.toml`
-/// without its UGVs).
-pub fn groups_scenario(n: usize, seconds: f64, spacing: f64) -> Result<Scenario> {
-    let mut text = format!(
-        "[scenario]\nname = \"bench-groups-{n}\"\ndt_s = 0.02\nduration_s = {seconds:?}\n\
-         [limits.uav]\nmax_speed = 1.0\n\n"
-    );
-    let groups = n.div_ceil(4);
-    let side = (groups as f64).sqrt().ceil() as usize;
-    let square = [[0.0, 0.0], [0.5, 0.0], [0.0, 0.5], [0.5, 0.5]];
-    for i in 0..n {
-        let (g, m) = (i / 4, i % 4);
-        text.push_str(&format!(
-            "[[agents]]\nid = \"uav{i:04}\"\nkind = \"uav\"\nq = [{:?}, {:?}, 1.0]\n\n",
-            (g % side) as f64 * spacing + square[m][0],
-            (g / side) as f64 * spacing + square[m][1],
-        ));
-    }
-    Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))
-}
-
 fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<LockstepRow> {
     let scenario = lattice_scenario(n, seconds, 0.5)?;
     let dir = options.work_dir.join(format!("lockstep-{n}"));
@@ -508,6 +495,7 @@ fn lockstep_run(options: &BenchOptions, n: usize, seconds: f64) -> Result<Lockst
             sharded: false,
         },
         processes: n,
+        error: None,
         ticks: timing.ticks,
         ticks_per_s: timing.ticks_per_s,
         real_time_factor: timing.ticks_per_s * 0.02,

@@ -90,6 +90,9 @@ pub struct LockstepRow {
     pub layout: super::scale::Layout,
     /// Processes the agents ran in.
     pub processes: usize,
+    /// Why the row has no figure (not run, or the run failed); `None`
+    /// when it was measured.
+    pub error: Option<String>,
     /// Ticks run.
     pub ticks: u64,
     /// Ticks per wall second.
@@ -136,18 +139,18 @@ pub fn table(r: &BenchReport) -> String {
     let mut s =
         String::from("| figure | measured | reference | ratio | goal |\n|---|---|---|---|---|\n");
     if let Some(l) = &r.latency {
-    s.push_str(&format!(
+        s.push_str(&format!(
         "| latency p50, pose → neighbour loop (loopback, via router) | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | ≤ 1.3 |\n",
         l.mesh.p50_us, l.raw.p50_us, l.ratio_p50
     ));
-    s.push_str(&format!(
-        "| latency p99 | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | < 1000 µs |\n",
-        l.mesh.p99_us, l.raw.p99_us, l.ratio_p99
-    ));
+        s.push_str(&format!(
+            "| latency p99 | {:.0} µs | raw Zenoh {:.0} µs | {:.2} | < 1000 µs |\n",
+            l.mesh.p99_us, l.raw.p99_us, l.ratio_p99
+        ));
     }
     if let Some(f) = &r.fan_in {
-    for row in &f.rows {
-        s.push_str(&format!(
+        for row in &f.rows {
+            s.push_str(&format!(
             "| fan-in N = {}: poses per agent per tick, sharded mean / max | {:.1} / {:.1} | flat {:.1} | {:.3} | flat in N |\n",
             row.n,
             row.sharded_mean,
@@ -155,12 +158,12 @@ pub fn table(r: &BenchReport) -> String {
             row.flat_mean,
             row.sharded_mean / row.flat_mean
         ));
-    }
-    s.push_str(&format!(
+        }
+        s.push_str(&format!(
         "| fan-in log-log slope over all N, sharded mean / max | {:.2} / {:.2} | flat {:.2} | – | ≤ 0.1 |\n",
         f.slope_sharded_mean, f.slope_sharded_max, f.slope_flat
     ));
-    s.push_str(&format!(
+        s.push_str(&format!(
         "| fan-in log-log slope from N = 50, sharded mean / max | {:.2} / {:.2} | – | – | ≤ 0.1 |\n",
         f.slope_sharded_mean_from_50, f.slope_sharded_max_from_50
     ));
@@ -176,12 +179,27 @@ pub fn table(r: &BenchReport) -> String {
                 row.ticks
             ),
         };
-        s.push_str(&format!(
-            "| {what} | {:.1} ticks/s | 50 ticks/s (real time) | {:.2}× real time | ≥ 1× at N = 200, ≥ 0.25× at N = 1000 |\n",
-            row.ticks_per_s, row.real_time_factor
-        ));
+        match &row.error {
+            Some(why) => s.push_str(&format!(
+                "| {what} | – ({why}) | 50 ticks/s (real time) | – | ≥ 1× at N = 200, ≥ 0.25× at N = 1000 |\n"
+            )),
+            None => s.push_str(&format!(
+                "| {what} | {:.1} ticks/s | 50 ticks/s (real time) | {:.2}× real time | ≥ 1× at N = 200, ≥ 0.25× at N = 1000 |\n",
+                row.ticks_per_s, row.real_time_factor
+            )),
+        }
     }
     for row in &r.realtime {
+        if let Some(why) = &row.error {
+            s.push_str(&format!(
+                "| realtime N = {}, groups, {} ({} processes) at {} Hz | – ({why}) | period 20000 µs | – | p99 ≤ 5000 µs |\n",
+                row.n,
+                row.layout.name(),
+                row.processes,
+                row.rate_hz
+            ));
+            continue;
+        }
         s.push_str(&format!(
             "| realtime N = {}, groups, {} ({} processes) at {} Hz: loop-period jitter p50 / p99 / max | {} / {} / {} µs | period 20000 µs | {:.3} (p99 / period) | p99 ≤ 5000 µs |\n",
             row.n,

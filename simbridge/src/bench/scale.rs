@@ -15,12 +15,21 @@ use std::time::Duration;
 use anyhow::Result;
 use serde::Serialize;
 
-use super::{groups_scenario, BenchOptions};
+use super::BenchOptions;
 use crate::mesh::{run_mesh, Agents, AgentsPerProcess, MeshMode, MeshOptions};
 use crate::runner::RunOptions;
+use crate::scenario::Scenario;
+use anyhow::anyhow;
 
 /// Cell size of the sharded rows (m): the groups' spacing, at least r.
 pub const CELL_M: f64 = 5.0;
+
+/// The most agent processes a row starts. With 1,000 `flockmesh-agent run`
+/// processes on one loopback router here, links kept closing while they
+/// were set up ("Error syncing transport ... closed") and the fleet never
+/// came up within 10 minutes; 210 come up in seconds
+/// (docs/benchmarks.md, "Scale").
+pub const MAX_PROCESSES: usize = 250;
 
 /// How the fleet was spread over processes and keys.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -55,6 +64,8 @@ pub struct RealtimeRow {
     pub layout: Layout,
     /// Processes the agents ran in.
     pub processes: usize,
+    /// Why the row has no figure (the run failed); `None` when measured.
+    pub error: Option<String>,
     /// Control rate (Hz).
     pub rate_hz: f64,
     /// Loop periods measured (the agents' telemetry).
@@ -106,14 +117,39 @@ pub fn lockstep(
         layout.agents_per_process,
         if layout.sharded { "sharded" } else { "flat" }
     );
+    let processes = n.div_ceil(layout.agents_per_process);
+    let row = |error: Option<String>, ticks: u64, ticks_per_s: f64| super::LockstepRow {
+        n,
+        fleet: "groups".into(),
+        layout,
+        processes,
+        error,
+        ticks,
+        ticks_per_s,
+        real_time_factor: ticks_per_s * 0.02,
+    };
+    if processes > MAX_PROCESSES {
+        return Ok(row(
+            Some(format!(
+                "not run: {processes} agent processes; past {MAX_PROCESSES} they did not all \
+                 connect to one router on this machine"
+            )),
+            0,
+            0.0,
+        ));
+    }
     let (mesh, dir) = options(bench, &name, MeshMode::Lockstep, layout);
-    run_mesh(&scenario, &mesh)?;
+    if let Err(e) = run_mesh(&scenario, &mesh) {
+        // A layout that fails is a finding of its own; the others still run.
+        return Ok(row(Some(format!("failed: {e:#}")), 0, 0.0));
+    }
     let timing = crate::mesh::timing::Timing::read(&dir)?;
     Ok(super::LockstepRow {
         n,
         fleet: "groups".into(),
         layout,
-        processes: n.div_ceil(layout.agents_per_process),
+        processes,
+        error: None,
         ticks: timing.ticks,
         ticks_per_s: timing.ticks_per_s,
         real_time_factor: timing.ticks_per_s * 0.02,
@@ -121,28 +157,73 @@ pub fn lockstep(
 }
 
 /// A realtime run of `n` spread UAVs at 50 Hz for `seconds` in `layout`.
-pub fn realtime(bench: &BenchOptions, n: usize, seconds: f64, layout: Layout) -> Result<RealtimeRow> {
+pub fn realtime(
+    bench: &BenchOptions,
+    n: usize,
+    seconds: f64,
+    layout: Layout,
+) -> Result<RealtimeRow> {
     let scenario = groups_scenario(n, seconds, CELL_M)?;
     let name = format!(
         "scale-realtime-{n}-{}-{}",
         layout.agents_per_process,
         if layout.sharded { "sharded" } else { "flat" }
     );
-    let (mesh, dir) = options(bench, &name, MeshMode::Realtime, layout);
-    run_mesh(&scenario, &mesh)?;
+    let (mut mesh, dir) = options(bench, &name, MeshMode::Realtime, layout);
+    // A realtime fleet that cannot come up in two minutes is the finding.
+    mesh.ready_timeout = Duration::from_secs(120);
+    let processes = n.div_ceil(layout.agents_per_process);
+    let failed = |why: String| RealtimeRow {
+        n,
+        layout,
+        processes,
+        error: Some(why),
+        rate_hz: 50.0,
+        samples: 0,
+        jitter_p50_us: 0,
+        jitter_p99_us: 0,
+        jitter_max_us: 0,
+    };
+    if let Err(e) = run_mesh(&scenario, &mesh) {
+        return Ok(failed(format!("failed: {e:#}")));
+    }
     let timing = crate::mesh::timing::Timing::read(&dir)?;
-    let fleet = timing
-        .realtime
-        .and_then(|r| r.fleet)
-        .ok_or_else(|| anyhow::anyhow!("{name}: the run measured no loop period"))?;
+    let Some(fleet) = timing.realtime.and_then(|r| r.fleet) else {
+        return Ok(failed("the run measured no loop period".into()));
+    };
     Ok(RealtimeRow {
         n,
         layout,
-        processes: n.div_ceil(layout.agents_per_process),
+        processes,
+        error: None,
         rate_hz: 50.0,
         samples: fleet.samples,
         jitter_p50_us: fleet.jitter_p50_us,
         jitter_p99_us: fleet.jitter_p99_us,
         jitter_max_us: fleet.jitter_max_us,
     })
+}
+
+/// Groups of four UAVs (a 0.5 m square) on a grid `spacing` apart, as
+/// many as make `n`: a spread fleet, each group its own lattice (5 m apart
+/// with r = 3.5 m), whose neighbourhood does not grow with `n`. The fleet
+/// the host and sharded rows fly (`scenarios/scale-200uav-10ugv.toml`
+/// without its UGVs).
+pub fn groups_scenario(n: usize, seconds: f64, spacing: f64) -> Result<Scenario> {
+    let mut text = format!(
+        "[scenario]\nname = \"bench-groups-{n}\"\ndt_s = 0.02\nduration_s = {seconds:?}\n\
+         [limits.uav]\nmax_speed = 1.0\n\n"
+    );
+    let groups = n.div_ceil(4);
+    let side = (groups as f64).sqrt().ceil() as usize;
+    let square = [[0.0, 0.0], [0.5, 0.0], [0.0, 0.5], [0.5, 0.5]];
+    for i in 0..n {
+        let (g, m) = (i / 4, i % 4);
+        text.push_str(&format!(
+            "[[agents]]\nid = \"uav{i:04}\"\nkind = \"uav\"\nq = [{:?}, {:?}, 1.0]\n\n",
+            (g % side) as f64 * spacing + square[m][0],
+            (g / side) as f64 * spacing + square[m][1],
+        ));
+    }
+    Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))
 }

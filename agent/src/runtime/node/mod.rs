@@ -47,6 +47,7 @@ use crate::runtime::lockstep::{Begin, Lockstep};
 use crate::runtime::near::parse_near;
 use crate::runtime::neighbours::{NeighbourConfig, NeighbourTable, PoseSample};
 use crate::step::Controller;
+use crate::step::RobotKind;
 
 pub use coord::CoordEvent;
 pub use io::{Event, Input, Now, Output, Reply, RunReport, Served, Source};
@@ -145,9 +146,7 @@ impl Node {
                 },
             )?,
             lockstep: Lockstep::new(&id, config.neighbour_delay_ticks, config.lockstep_timeout)
-                .by_cells(
-                    config.pose_cell_m.is_some() && config.kind == crate::step::RobotKind::Uav,
-                ),
+                .by_cells(config.pose_cell_m.is_some() && config.kind == RobotKind::Uav),
             drops: Drops::new(),
             estop_stamp: None,
             step_failure: None,
@@ -393,11 +392,8 @@ impl Node {
                 }
             }
             Input::Sample { source, key, bytes } => self.sample(source, &key, &bytes, now),
-            Input::Clock(clock) => {
-                if self.config.timing == Timing::Lockstep {
-                    self.begin_tick(clock, now);
-                }
-            }
+            Input::Clock(c) if self.config.timing == Timing::Lockstep => self.begin_tick(c, now),
+            Input::Clock(_) => {}
             Input::Unsealed { key } => {
                 self.drop_sample(DropReason::Unsealed, &key, &"without the run's seal");
             }

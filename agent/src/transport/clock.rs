@@ -18,7 +18,7 @@ use crate::runtime::node::{Input, Source};
 static LAST: Mutex<Option<(Vec<u8>, Arc<SimClock>)>> = Mutex::new(None);
 
 /// The node input for a clock sample with `key` and `bytes`.
-pub(super) fn input(key: String, bytes: &[u8]) -> Input {
+pub(crate) fn input(key: String, bytes: &[u8]) -> Input {
     let mut last = LAST.lock().unwrap_or_else(|e| e.into_inner());
     if let Some((b, clock)) = last.as_ref() {
         if b.as_slice() == bytes {

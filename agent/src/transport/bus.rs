@@ -171,7 +171,9 @@ mod tests {
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn one_zenoh_subscriber_per_key_feeds_every_registration_until_dropped() {
         let mut config = zenoh::Config::default();
-        config.insert_json5("scouting/multicast/enabled", "false").unwrap();
+        config
+            .insert_json5("scouting/multicast/enabled", "false")
+            .unwrap();
         config.insert_json5("listen/endpoints", "[]").unwrap();
         let session = zenoh::open(config).await.unwrap();
         let bus = Bus::new(session.clone());
