@@ -128,8 +128,11 @@ fn peers_find_each_other_by_multicast_across_hosts() {
         assert!(out.status.success(), "{}", describe(&out));
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", describe(&out)))
     };
+    // Ends as soon as host b hears the agent; the bound only stops a run
+    // where multicast never works (a loaded machine can take a while to
+    // scout and connect the two peers).
     let mut found = None;
-    for _ in 0..5 {
+    for _ in 0..20 {
         let list = near(&cfg_b, &[]);
         if list.as_array().is_some_and(|a| !a.is_empty()) {
             found = Some(list);
