@@ -337,14 +337,13 @@ async fn run_inner(
     // Sharded UAVs subscribe to the cells around them as they move
     // (`shard`) and to the flat key (the UGVs'); everyone else to every pose.
     let sharded_uav = config.pose_cell_m.is_some() && config.kind == RobotKind::Uav;
-    let shards = config.pose_cell_m.filter(|_| sharded_uav).map(|size| {
+    let mut shards = config.pose_cell_m.filter(|_| sharded_uav).map(|size| {
         Shards::new(
             bus.clone(),
             keys.clone(),
             id.clone(),
             size,
             congestion,
-            true,
             sink(Source::Pose),
         )
         .with_seal(seal.clone(), !realtime)
@@ -354,7 +353,6 @@ async fn run_inner(
             shard::lockstep_margin(&config, size)
         })
     });
-    let mut shards = shards;
     if let (Some(s), false) = (shards.as_mut(), realtime) {
         s.open_wide().await?;
     }

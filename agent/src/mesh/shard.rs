@@ -46,15 +46,13 @@ pub use crate::runtime::cells::{lockstep_margin, wanted};
 use crate::runtime::node::{Input, Source};
 use crate::transport::bus::{Bus, Callback, Subscription};
 
-/// The own cell's publisher and, for a UAV, the neighbourhood's subscribers.
+/// A sharded UAV's own-cell publisher and its neighbourhood's subscriptions.
 pub(super) struct Shards {
     bus: Arc<Bus>,
     keys: Keys,
     id: AgentId,
     size: f64,
     congestion: CongestionControl,
-    /// Subscribe to the neighbourhood (UAVs); a UGV subscribes to every pose.
-    follow: bool,
     /// How far ahead of the agent the subscriptions reach (m; lockstep).
     margin: f64,
     /// The corner cells of the subscribed range, to skip the set
@@ -76,15 +74,15 @@ pub(super) struct Shards {
 }
 
 impl Shards {
-    /// Shards of cell size `size` for agent `id`; `follow`: subscribe to
-    /// the cells around the own one.
+    /// Shards of cell size `size` for UAV agent `id`: it publishes under
+    /// its own cell and subscribes to the cells around it (a UGV publishes
+    /// on the flat key and needs no shards).
     pub(super) fn new(
         bus: Arc<Bus>,
         keys: Keys,
         id: AgentId,
         size: f64,
         congestion: CongestionControl,
-        follow: bool,
         tx: Sink,
     ) -> Self {
         Self {
@@ -93,7 +91,6 @@ impl Shards {
             id,
             size,
             congestion,
-            follow,
             margin: 0.0,
             range: None,
             tx,
@@ -126,9 +123,7 @@ impl Shards {
     pub(super) async fn publish(&mut self, q: [f64; 3], bytes: Vec<u8>) -> anyhow::Result<()> {
         let cell = Cell::of(q, self.size);
         let old = self.own.as_ref().map(|(c, _)| *c);
-        if self.follow {
-            self.follow_to(q).await?;
-        }
+        self.follow_to(q).await?;
         self.published += 1;
         if self.published >= 2 {
             self.wide = None;

@@ -78,6 +78,12 @@ pub struct RealtimeRow {
     pub jitter_max_us: u32,
 }
 
+/// The run folder's name of a row: mode, N, agents per process, keys.
+fn run_name(mode: &str, n: usize, layout: Layout) -> String {
+    let keys = if layout.sharded { "sharded" } else { "flat" };
+    format!("scale-{mode}-{n}-{}-{keys}", layout.agents_per_process)
+}
+
 fn options(
     bench: &BenchOptions,
     name: &str,
@@ -112,11 +118,7 @@ pub fn lockstep(
     layout: Layout,
 ) -> Result<super::LockstepRow> {
     let scenario = groups_scenario(n, seconds, CELL_M)?;
-    let name = format!(
-        "scale-lockstep-{n}-{}-{}",
-        layout.agents_per_process,
-        if layout.sharded { "sharded" } else { "flat" }
-    );
+    let name = run_name("lockstep", n, layout);
     let processes = n.div_ceil(layout.agents_per_process);
     let row = |error: Option<String>, ticks: u64, ticks_per_s: f64| super::LockstepRow {
         n,
@@ -144,16 +146,7 @@ pub fn lockstep(
         return Ok(row(Some(format!("failed: {e:#}")), 0, 0.0));
     }
     let timing = crate::mesh::timing::Timing::read(&dir)?;
-    Ok(super::LockstepRow {
-        n,
-        fleet: "groups".into(),
-        layout,
-        processes,
-        error: None,
-        ticks: timing.ticks,
-        ticks_per_s: timing.ticks_per_s,
-        real_time_factor: timing.ticks_per_s * 0.02,
-    })
+    Ok(row(None, timing.ticks, timing.ticks_per_s))
 }
 
 /// A realtime run of `n` spread UAVs at 50 Hz for `seconds` in `layout`.
@@ -164,11 +157,7 @@ pub fn realtime(
     layout: Layout,
 ) -> Result<RealtimeRow> {
     let scenario = groups_scenario(n, seconds, CELL_M)?;
-    let name = format!(
-        "scale-realtime-{n}-{}-{}",
-        layout.agents_per_process,
-        if layout.sharded { "sharded" } else { "flat" }
-    );
+    let name = run_name("realtime", n, layout);
     let (mut mesh, dir) = options(bench, &name, MeshMode::Realtime, layout);
     // A realtime fleet that cannot come up in two minutes is the finding.
     mesh.ready_timeout = Duration::from_secs(120);
